@@ -1,0 +1,253 @@
+//! One actuator: controller → power drive → motor → transmission → load.
+//!
+//! Each physics step is two calls, because the load is solved elsewhere:
+//! [`Ema::drive`] runs the controller, drive and motor on the measured load motion
+//! and returns the [`LoadPort`]; once the load's solver knows the stroke
+//! acceleration and the new motion, [`Ema::complete`] updates the shaft and the
+//! actual force.
+
+use crate::controller::{CascadeGains, ControllerInput, StrokeController};
+use crate::motor::{Motor, MotorModel, ShaftState};
+use crate::params::{EmaParams, ParamError};
+use crate::pde::{PdeModel, PowerDrive};
+use crate::transmission::{Transmission, TransmissionModel};
+use crate::{LoadPort, StrokeState};
+
+/// What an actuator reports after a step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EmaOutputs {
+    /// Stroke command, m.
+    pub stroke_cmd_m: f64,
+    /// Stroke, m.
+    pub stroke_m: f64,
+    /// Stroke rate, m/s.
+    pub stroke_rate_m_s: f64,
+    /// Motor angle, rad.
+    pub motor_angle_rad: f64,
+    /// Motor speed, rad/s.
+    pub motor_speed_rad_s: f64,
+    /// Controller torque demand, N·m.
+    pub torque_demand_n_m: f64,
+    /// Electromagnetic motor torque, N·m.
+    pub motor_torque_n_m: f64,
+    /// Force on the load along the actuator line (positive pushing), N.
+    pub force_n: f64,
+    /// Electrical power drawn, W.
+    pub electrical_power_w: f64,
+    /// A controller limit was active.
+    pub limited: bool,
+}
+
+/// An electro-mechanical actuator built from its component models.
+#[derive(Clone, Copy, Debug)]
+pub struct Ema {
+    controller: StrokeController,
+    pde: PdeModel,
+    motor: MotorModel,
+    transmission: TransmissionModel,
+    shaft: ShaftState,
+    port: LoadPort,
+    out: EmaOutputs,
+}
+
+impl Ema {
+    /// Build from validated parameters. `load_mass_at_stroke_kg` is the load's inertia
+    /// seen along the stroke (e.g. nozzle inertia / lever arm²), used to tune the loops.
+    pub fn new(params: &EmaParams, load_mass_at_stroke_kg: f64) -> Result<Self, ParamError> {
+        params.validate()?;
+        if !(load_mass_at_stroke_kg.is_finite() && load_mass_at_stroke_kg >= 0.0) {
+            return Err(ParamError::new("load_mass_at_stroke_kg", "must be finite and non-negative"));
+        }
+        let pde = PdeModel::from_params(&params.pde);
+        let motor = MotorModel::from_params(&params.motor);
+        let transmission = TransmissionModel::from_params(&params.transmission);
+        let ratio = transmission.ratio_rad_per_m();
+        let inertia_at_motor = motor.rotor_inertia_kg_m2() + load_mass_at_stroke_kg / (ratio * ratio);
+        let gains = CascadeGains::design(&params.controller, inertia_at_motor);
+        Ok(Ema {
+            controller: StrokeController::new(gains, ratio, &params.controller),
+            pde,
+            motor,
+            transmission,
+            shaft: ShaftState::default(),
+            port: LoadPort::default(),
+            out: EmaOutputs::default(),
+        })
+    }
+
+    /// The controller gains in use.
+    pub fn gains(&self) -> CascadeGains {
+        self.controller.gains()
+    }
+
+    /// Rotor inertia, kg·m².
+    pub fn rotor_inertia_kg_m2(&self) -> f64 {
+        self.motor.rotor_inertia_kg_m2()
+    }
+
+    /// Motor rad per m of stroke.
+    pub fn ratio_rad_per_m(&self) -> f64 {
+        self.transmission.ratio_rad_per_m()
+    }
+
+    /// Start at rest at the given load position.
+    pub fn reset_to(&mut self, load: StrokeState) {
+        self.shaft = self.transmission.shaft_after(self.shaft, load, 0.0);
+        self.out.stroke_m = load.stroke_m;
+        self.out.stroke_rate_m_s = load.stroke_rate_m_s;
+        self.out.motor_angle_rad = self.shaft.angle_rad;
+        self.out.motor_speed_rad_s = self.shaft.speed_rad_s;
+    }
+
+    /// First half of a step: control, drive and motor on the measured load motion.
+    pub fn drive(&mut self, stroke_cmd_m: f64, load: StrokeState, dt: f64) -> LoadPort {
+        let control = self.controller.step(
+            ControllerInput { stroke_cmd_m, stroke_m: load.stroke_m, motor_speed_rad_s: self.shaft.speed_rad_s },
+            dt,
+        );
+        let feed = self.pde.step(control.torque_demand_n_m, dt);
+        let motor = self.motor.step(feed, self.shaft, dt);
+        self.port = self.transmission.load_port(motor.torque_n_m, self.motor.rotor_inertia_kg_m2(), load);
+        self.out.stroke_cmd_m = stroke_cmd_m;
+        self.out.torque_demand_n_m = control.torque_demand_n_m;
+        self.out.motor_torque_n_m = motor.torque_n_m;
+        self.out.electrical_power_w = motor.electrical_power_w;
+        self.out.limited = control.limited;
+        self.port
+    }
+
+    /// Second half: the load's stroke acceleration during the step and its motion at the end.
+    pub fn complete(&mut self, stroke_accel_m_s2: f64, load_after: StrokeState, dt: f64) {
+        self.shaft = self.transmission.shaft_after(self.shaft, load_after, dt);
+        self.out.force_n = self.port.force_at(stroke_accel_m_s2);
+        self.out.stroke_m = load_after.stroke_m;
+        self.out.stroke_rate_m_s = load_after.stroke_rate_m_s;
+        self.out.motor_angle_rad = self.shaft.angle_rad;
+        self.out.motor_speed_rad_s = self.shaft.speed_rad_s;
+    }
+
+    /// The latest outputs.
+    pub fn outputs(&self) -> EmaOutputs {
+        self.out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::{ControllerParams, MotorParams, PdeParams, TransmissionParams};
+
+    fn params() -> EmaParams {
+        EmaParams {
+            controller: ControllerParams {
+                natural_frequency_rad_s: 30.0,
+                damping_ratio: 0.7,
+                third_pole_ratio: 1.0,
+                speed_limit_rad_s: 600.0,
+                torque_limit_n_m: 15.0,
+            },
+            pde: PdeParams { level: 1 },
+            motor: MotorParams { level: 1, rotor_inertia_kg_m2: 1.5e-4 },
+            transmission: TransmissionParams { level: 1, lead_m: 0.005 },
+        }
+    }
+
+    /// Minimal complex arithmetic for the closed-form step response.
+    #[derive(Clone, Copy)]
+    struct C(f64, f64);
+    impl C {
+        fn mul(self, o: C) -> C {
+            C(self.0 * o.0 - self.1 * o.1, self.0 * o.1 + self.1 * o.0)
+        }
+        fn div(self, o: C) -> C {
+            let d = o.0 * o.0 + o.1 * o.1;
+            C((self.0 * o.0 + self.1 * o.1) / d, (self.1 * o.0 - self.0 * o.1) / d)
+        }
+        fn add(self, o: C) -> C {
+            C(self.0 + o.0, self.1 + o.1)
+        }
+        fn exp(self) -> C {
+            let m = self.0.exp();
+            C(m * self.1.cos(), m * self.1.sin())
+        }
+    }
+
+    /// Unit-step response of ((ω²+2ζωp)s + ω²p)/((s+p)(s²+2ζωs+ω²)) by partial fractions.
+    fn closed_form_step(w: f64, z: f64, p: f64, t: f64) -> f64 {
+        let b1 = w * w + 2.0 * z * w * p;
+        let b0 = w * w * p;
+        let wd = w * (1.0 - z * z).sqrt();
+        let poles = [C(-p, 0.0), C(-z * w, wd), C(-z * w, -wd)];
+        let mut y = C(1.0, 0.0);
+        for (k, &sk) in poles.iter().enumerate() {
+            let mut denom = sk; // the 1/s of the step
+            for (j, &sj) in poles.iter().enumerate() {
+                if j != k {
+                    denom = denom.mul(C(sk.0 - sj.0, sk.1 - sj.1));
+                }
+            }
+            let residue = C(b1 * sk.0 + b0, b1 * sk.1).div(denom);
+            y = y.add(residue.mul(C(sk.0 * t, sk.1 * t).exp()));
+        }
+        y.0
+    }
+
+    /// Drive a pure mass on the stroke (rigid screw, semi-implicit Euler).
+    fn simulate(load_mass: f64, step_m: f64, dt: f64, t_end: f64, mut each: impl FnMut(f64, EmaOutputs)) {
+        let mut ema = Ema::new(&params(), load_mass).unwrap();
+        let mut load = StrokeState::default();
+        ema.reset_to(load);
+        let steps = (t_end / dt).round() as usize;
+        for i in 0..steps {
+            let port = ema.drive(step_m, load, dt);
+            let accel = port.force_n / (load_mass + port.rigid_mass_kg);
+            load.stroke_rate_m_s += accel * dt;
+            load.stroke_m += load.stroke_rate_m_s * dt;
+            ema.complete(accel, load, dt);
+            each((i + 1) as f64 * dt, ema.outputs());
+        }
+    }
+
+    #[test]
+    fn small_step_follows_the_imposed_third_order_response() {
+        // 1 mm: far from the speed and torque limits.
+        let step = 0.001;
+        let mut worst = 0.0f64;
+        simulate(150.0, step, 1e-5, 0.6, |t, out| {
+            let expected = step * closed_form_step(30.0, 0.7, 30.0, t);
+            worst = worst.max((out.stroke_m - expected).abs());
+            assert!(!out.limited);
+        });
+        assert!(worst < 0.002 * step, "worst deviation {worst} m");
+    }
+
+    #[test]
+    fn large_step_is_rate_limited_by_the_speed_limit() {
+        let ratio = 2.0 * std::f64::consts::PI / 0.005;
+        let mut peak_rate = 0.0f64;
+        simulate(150.0, 0.04, 1e-5, 0.5, |_, out| peak_rate = peak_rate.max(out.stroke_rate_m_s));
+        let limit = 600.0 / ratio;
+        assert!((peak_rate - limit).abs() < 0.01 * limit, "peak {peak_rate} m/s, limit {limit} m/s");
+    }
+
+    #[test]
+    fn force_balances_motor_torque_less_rotor_acceleration() {
+        let ratio = 2.0 * std::f64::consts::PI / 0.005;
+        simulate(150.0, 0.001, 1e-5, 0.05, |_, out| {
+            // Rigid screw: F = N·τ − J·N²·a and a = F/m_load, so F = N·τ·m/(m + J N²).
+            let m = 150.0;
+            let jn2 = 1.5e-4 * ratio * ratio;
+            let expected = ratio * out.motor_torque_n_m * m / (m + jn2);
+            assert!((out.force_n - expected).abs() < 1e-9 * expected.abs().max(1.0));
+            assert!((out.motor_speed_rad_s - ratio * out.stroke_rate_m_s).abs() < 1e-9);
+        });
+    }
+
+    #[test]
+    fn incompatible_levels_are_refused() {
+        let mut p = params();
+        p.pde.level = 3;
+        let err = Ema::new(&p, 1.0).unwrap_err();
+        assert!(err.field.starts_with("pde"), "{err}");
+    }
+}

@@ -1,0 +1,162 @@
+//! Parameter records (serde), one per component, validated once at construction.
+//! Every component record carries the `level` that selects its fidelity.
+
+use serde::Deserialize;
+use thiserror::Error;
+
+/// A parameter that cannot be used, with the dotted path of its field.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("{field}: {reason}")]
+pub struct ParamError {
+    /// Dotted field path, e.g. `motor.rotor_inertia_kg_m2`.
+    pub field: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+impl ParamError {
+    /// An error on `field`.
+    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        ParamError { field: field.into(), reason: reason.into() }
+    }
+    /// The same error with `prefix.` in front of its field path.
+    pub fn within(mut self, prefix: &str) -> Self {
+        self.field = format!("{prefix}.{}", self.field);
+        self
+    }
+}
+
+pub(crate) fn positive(field: &str, value: f64) -> Result<(), ParamError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::new(field, format!("must be a positive finite number, got {value}")))
+    }
+}
+
+pub(crate) fn only_level(field: &str, level: u8, implemented: &[u8]) -> Result<(), ParamError> {
+    if implemented.contains(&level) {
+        Ok(())
+    } else {
+        Err(ParamError::new(
+            field,
+            format!("level {level} is not available; implemented levels: {implemented:?}"),
+        ))
+    }
+}
+
+/// The EMA control system (paper section 5.4): a P motor-speed loop inside a PI
+/// stroke loop, tuned by imposing the composed loop's natural frequency and damping.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerParams {
+    /// Natural frequency of the dominant closed-loop pole pair, rad/s.
+    pub natural_frequency_rad_s: f64,
+    /// Damping ratio of the dominant pair.
+    pub damping_ratio: f64,
+    /// Third (real) closed-loop pole, as a multiple of the natural frequency.
+    pub third_pole_ratio: f64,
+    /// Motor speed reference limit, rad/s.
+    pub speed_limit_rad_s: f64,
+    /// Motor torque demand limit, N·m.
+    pub torque_limit_n_m: f64,
+}
+
+impl ControllerParams {
+    /// Check values.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        positive("natural_frequency_rad_s", self.natural_frequency_rad_s)?;
+        positive("damping_ratio", self.damping_ratio)?;
+        positive("third_pole_ratio", self.third_pole_ratio)?;
+        positive("speed_limit_rad_s", self.speed_limit_rad_s)?;
+        positive("torque_limit_n_m", self.torque_limit_n_m)
+    }
+}
+
+/// Power drive electronics. Level 1: the torque demand passes straight to the motor.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PdeParams {
+    /// Fidelity level (paper section 5.3).
+    pub level: u8,
+}
+
+impl PdeParams {
+    /// Check values.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        only_level("level", self.level, &[1])
+    }
+}
+
+/// Electric motor. Level 1: the demanded torque acts on the rotor inertia.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MotorParams {
+    /// Fidelity level (paper section 5.2).
+    pub level: u8,
+    /// Rotor inertia, kg·m².
+    pub rotor_inertia_kg_m2: f64,
+}
+
+impl MotorParams {
+    /// Check values.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        only_level("level", self.level, &[1])?;
+        positive("rotor_inertia_kg_m2", self.rotor_inertia_kg_m2)
+    }
+}
+
+/// Mechanical power transmission (roller screw). Level 1: perfect conversion by the lead.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TransmissionParams {
+    /// Fidelity level (paper section 5.1).
+    pub level: u8,
+    /// Screw lead: stroke per motor revolution, m.
+    pub lead_m: f64,
+}
+
+impl TransmissionParams {
+    /// Check values.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        only_level("level", self.level, &[1])?;
+        positive("lead_m", self.lead_m)
+    }
+}
+
+/// One actuator's parameters.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EmaParams {
+    /// Control system.
+    pub controller: ControllerParams,
+    /// Power drive.
+    pub pde: PdeParams,
+    /// Motor.
+    pub motor: MotorParams,
+    /// Roller screw.
+    pub transmission: TransmissionParams,
+}
+
+impl EmaParams {
+    /// Check every record and the compatibility of the chosen levels.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.controller.validate().map_err(|e| e.within("controller"))?;
+        self.pde.validate().map_err(|e| e.within("pde"))?;
+        self.motor.validate().map_err(|e| e.within("motor"))?;
+        self.transmission.validate().map_err(|e| e.within("transmission"))?;
+        // Paper 5.3: PDE levels 1-2 drive only motor level 1, levels 3-4 only motor levels 2-3.
+        let pde_torque_output = self.pde.level <= 2;
+        let motor_torque_input = self.motor.level == 1;
+        if pde_torque_output != motor_torque_input {
+            return Err(ParamError::new(
+                "pde.level",
+                format!(
+                    "PDE level {} cannot drive motor level {} (PDE 1-2 need motor 1, PDE 3-4 need motor 2-3)",
+                    self.pde.level, self.motor.level
+                ),
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,123 @@
+//! The hardware boundary: a [`Bus`] moves CAN frames; backends are SocketCAN
+//! ([`SocketCanBus`]) and an in-process pair ([`LoopbackBus`]).
+//!
+//! Every call is non-blocking except [`Bus::wait_readable`], which only the
+//! stepped clock uses. A full transmit queue is an error the caller counts, never
+//! a wait.
+
+mod loopback;
+mod socketcan_bus;
+
+use std::time::Duration;
+
+use can_protocol::Frame;
+use thiserror::Error;
+
+pub use loopback::LoopbackBus;
+pub use socketcan_bus::SocketCanBus;
+
+/// A received frame with the time it arrived.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RxFrame {
+    /// The frame.
+    pub frame: Frame,
+    /// Arrival time, nanoseconds of CLOCK_REALTIME (the kernel's receive timestamp
+    /// on SocketCAN, the send time on the loopback bus); `None` when unavailable.
+    pub timestamp_ns: Option<i64>,
+}
+
+/// Why a bus operation failed.
+#[derive(Debug, Error)]
+pub enum BusError {
+    /// The named interface does not exist.
+    #[error(
+        "CAN interface '{iface}' not found. Create a virtual one with \
+         `sudo vcan-setup/vcan-up.sh {iface}`, or bring up a real one with \
+         `sudo vcan-setup/can-up.sh {iface} 1000000` (see vcan-setup/README.md); \
+         or run without CAN: `--bus loopback`"
+    )]
+    InterfaceNotFound {
+        /// Interface name.
+        iface: String,
+    },
+    /// This kernel cannot open CAN sockets at all.
+    #[error(
+        "this kernel has no SocketCAN support (cannot open a CAN socket for '{iface}'). \
+         Run inside a VM with a CAN-capable kernel: `vcan-setup/with-vcan.sh -- <command>` \
+         (see vcan-setup/README.md), or run without CAN: `--bus loopback`"
+    )]
+    NoCanSupport {
+        /// Interface name.
+        iface: String,
+    },
+    /// The transmit queue is full (ENOBUFS / EAGAIN); the frame was not sent.
+    #[error("transmit queue full")]
+    TxQueueFull,
+    /// The interface is down or gone (ENETDOWN / ENXIO / ENODEV at run time).
+    #[error("interface is down")]
+    InterfaceDown,
+    /// A frame the backend cannot carry (e.g. CAN FD on a classic socket).
+    #[error("frame not supported by this bus: {0}")]
+    Unsupported(&'static str),
+    /// Any other I/O error.
+    #[error("bus I/O error: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// A CAN bus as the loop sees it.
+pub trait Bus {
+    /// The next received frame, if one is waiting. Never blocks.
+    fn try_recv(&mut self) -> Result<Option<RxFrame>, BusError>;
+    /// Queue a frame for sending. Never blocks.
+    fn send(&mut self, frame: &Frame) -> Result<(), BusError>;
+    /// Wait until a frame may be readable or `timeout` passed; true when readable.
+    fn wait_readable(&mut self, timeout: Duration) -> Result<bool, BusError>;
+    /// Frames the backend received but could not pass on (remote, error or
+    /// malformed frames), counted since start.
+    fn discarded(&self) -> u64 {
+        0
+    }
+    /// True when the other side can never send again (in-process peer gone).
+    fn is_closed(&self) -> bool {
+        false
+    }
+}
+
+/// Frames queued by the system in its write phase; fixed capacity, no allocation per cycle.
+#[derive(Debug)]
+pub struct TxQueue {
+    frames: Vec<Frame>,
+    overflowed: u64,
+}
+
+impl TxQueue {
+    /// A queue that holds at most `capacity` frames per cycle.
+    pub fn with_capacity(capacity: usize) -> Self {
+        TxQueue { frames: Vec::with_capacity(capacity), overflowed: 0 }
+    }
+    /// Queue a frame; beyond capacity it is dropped and counted.
+    pub fn push(&mut self, frame: Frame) {
+        if self.frames.len() < self.frames.capacity() {
+            self.frames.push(frame);
+        } else {
+            self.overflowed += 1;
+        }
+    }
+    /// Frames queued this cycle.
+    pub fn frames(&self) -> &[Frame] {
+        &self.frames
+    }
+    /// Empty the queue (keeps its capacity).
+    pub fn clear(&mut self) {
+        self.frames.clear();
+    }
+    /// Frames dropped because the queue was full, since start.
+    pub fn overflowed(&self) -> u64 {
+        self.overflowed
+    }
+}
+
+/// CLOCK_REALTIME now, in nanoseconds (the clock of kernel receive timestamps).
+pub fn realtime_now_ns() -> i64 {
+    crate::clock::clock_ns(libc::CLOCK_REALTIME)
+}

@@ -1,0 +1,149 @@
+//! SocketCAN backend: a non-blocking raw CAN socket (the `socketcan` crate) with
+//! the kernel's receive timestamps (SO_TIMESTAMPNS).
+
+use std::io;
+use std::os::fd::AsRawFd;
+use std::time::{Duration, UNIX_EPOCH};
+
+use can_protocol::{CanId, Frame};
+use socketcan::{
+    CanDataFrame, CanFrame, CanSocket, EmbeddedFrame, ExtendedId, Id, Socket, SocketOptions,
+    StandardId,
+};
+
+use super::{Bus, BusError, RxFrame};
+
+/// A classic-CAN raw socket bound to one interface.
+#[derive(Debug)]
+pub struct SocketCanBus {
+    socket: CanSocket,
+    discarded: u64,
+}
+
+impl SocketCanBus {
+    /// Open `iface` (e.g. `vcan0`, `can0`) non-blocking, with receive timestamps.
+    pub fn open(iface: &str) -> Result<Self, BusError> {
+        ensure_kernel_has_can(iface)?;
+        let socket = CanSocket::open(iface).map_err(|e| open_error(iface, e))?;
+        socket.set_nonblocking(true)?;
+        socket.set_recv_timestamp(true)?;
+        Ok(SocketCanBus { socket, discarded: 0 })
+    }
+}
+
+/// A CAN socket that cannot even be created means the kernel has no AF_CAN.
+fn ensure_kernel_has_can(iface: &str) -> Result<(), BusError> {
+    // SAFETY: plain socket(2) call; the descriptor is closed right away.
+    let fd = unsafe { libc::socket(libc::AF_CAN, libc::SOCK_RAW, libc::CAN_RAW) };
+    if fd < 0 {
+        let err = io::Error::last_os_error();
+        return match err.raw_os_error() {
+            Some(libc::EAFNOSUPPORT) | Some(libc::EPROTONOSUPPORT) => {
+                Err(BusError::NoCanSupport { iface: iface.to_string() })
+            }
+            _ => Err(BusError::Io(err)),
+        };
+    }
+    // SAFETY: fd is a descriptor we own.
+    unsafe { libc::close(fd) };
+    Ok(())
+}
+
+fn open_error(iface: &str, err: io::Error) -> BusError {
+    match err.raw_os_error() {
+        Some(libc::ENODEV) | Some(libc::ENXIO) => {
+            BusError::InterfaceNotFound { iface: iface.to_string() }
+        }
+        _ if err.kind() == io::ErrorKind::NotFound => {
+            BusError::InterfaceNotFound { iface: iface.to_string() }
+        }
+        Some(libc::EAFNOSUPPORT) => BusError::NoCanSupport { iface: iface.to_string() },
+        _ => BusError::Io(err),
+    }
+}
+
+fn io_to_bus_error(err: io::Error) -> BusError {
+    match err.raw_os_error() {
+        Some(libc::ENOBUFS) | Some(libc::EAGAIN) => BusError::TxQueueFull,
+        Some(libc::ENETDOWN) | Some(libc::ENXIO) | Some(libc::ENODEV) => BusError::InterfaceDown,
+        _ => BusError::Io(err),
+    }
+}
+
+fn to_socketcan_id(id: CanId) -> Option<Id> {
+    match id {
+        CanId::Standard(raw) => StandardId::new(raw).map(Id::Standard),
+        CanId::Extended(raw) => ExtendedId::new(raw).map(Id::Extended),
+    }
+}
+
+fn from_socketcan_id(id: Id) -> CanId {
+    match id {
+        Id::Standard(s) => CanId::Standard(s.as_raw()),
+        Id::Extended(e) => CanId::Extended(e.as_raw()),
+    }
+}
+
+impl Bus for SocketCanBus {
+    fn try_recv(&mut self) -> Result<Option<RxFrame>, BusError> {
+        loop {
+            let (frame, time) = match self.socket.read_frame_with_timestamp() {
+                Ok(received) => received,
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(None),
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(io_to_bus_error(e)),
+            };
+            let data_frame = match frame {
+                CanFrame::Data(data) => data,
+                // Remote and error frames carry no signals: count them, read on.
+                CanFrame::Remote(_) | CanFrame::Error(_) => {
+                    self.discarded += 1;
+                    continue;
+                }
+            };
+            let timestamp_ns = time
+                .duration_since(UNIX_EPOCH)
+                .ok()
+                .and_then(|d| i64::try_from(d.as_nanos()).ok());
+            match Frame::new(from_socketcan_id(data_frame.id()), data_frame.data()) {
+                Ok(frame) => return Ok(Some(RxFrame { frame, timestamp_ns })),
+                Err(_) => {
+                    self.discarded += 1;
+                    continue;
+                }
+            }
+        }
+    }
+
+    fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
+        if frame.is_fd() {
+            return Err(BusError::Unsupported("CAN FD frame on a classic CAN socket"));
+        }
+        let id = to_socketcan_id(frame.id()).ok_or(BusError::Unsupported("identifier out of range"))?;
+        let can_frame = CanDataFrame::new(id, frame.data())
+            .ok_or(BusError::Unsupported("payload longer than 8 bytes"))?;
+        self.socket.write_frame(&can_frame).map_err(io_to_bus_error)
+    }
+
+    fn wait_readable(&mut self, timeout: Duration) -> Result<bool, BusError> {
+        let mut pfd = libc::pollfd { fd: self.socket.as_raw_fd(), events: libc::POLLIN, revents: 0 };
+        let timeout_ms = i32::try_from(timeout.as_millis()).unwrap_or(i32::MAX);
+        // SAFETY: one valid pollfd for the duration of the call.
+        let n = unsafe { libc::poll(&mut pfd, 1, timeout_ms) };
+        if n < 0 {
+            let err = io::Error::last_os_error();
+            if err.kind() == io::ErrorKind::Interrupted {
+                return Ok(false);
+            }
+            return Err(io_to_bus_error(err));
+        }
+        if pfd.revents & (libc::POLLERR | libc::POLLHUP | libc::POLLNVAL) != 0 && n > 0 {
+            return Err(BusError::InterfaceDown);
+        }
+        Ok(n > 0)
+    }
+
+    fn discarded(&self) -> u64 {
+        self.discarded
+    }
+}

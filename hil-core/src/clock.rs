@@ -1,0 +1,69 @@
+//! Pacing of the loop. `realtime` sleeps to absolute deadlines on CLOCK_MONOTONIC
+//! (`clock_nanosleep` with TIMER_ABSTIME, so the period never drifts with the
+//! work done); `stepped` advances one period per SYNC frame from the peer.
+
+use std::time::Duration;
+
+/// How the loop is paced.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClockMode {
+    /// One cycle per period of wall-clock time.
+    Realtime,
+    /// One cycle per SYNC frame; stop when none arrives within `sync_timeout`.
+    Stepped {
+        /// Longest wait for the next SYNC before the run ends.
+        sync_timeout: Duration,
+    },
+}
+
+/// Nanoseconds of the given clock (CLOCK_MONOTONIC, CLOCK_REALTIME...).
+pub fn clock_ns(clock: libc::clockid_t) -> i64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: valid pointer to a timespec; clock ids used here always exist on Linux.
+    unsafe { libc::clock_gettime(clock, &mut ts) };
+    ts.tv_sec * 1_000_000_000 + ts.tv_nsec
+}
+
+/// CLOCK_MONOTONIC now, in nanoseconds.
+pub fn monotonic_ns() -> i64 {
+    clock_ns(libc::CLOCK_MONOTONIC)
+}
+
+/// Sleep until CLOCK_MONOTONIC reaches `deadline_ns` (absolute), resuming after signals.
+pub fn sleep_until_ns(deadline_ns: i64) {
+    let ts = libc::timespec {
+        tv_sec: deadline_ns.div_euclid(1_000_000_000),
+        tv_nsec: deadline_ns.rem_euclid(1_000_000_000),
+    };
+    loop {
+        // SAFETY: valid timespec; a null remainder is allowed with TIMER_ABSTIME.
+        let rc = unsafe {
+            libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut())
+        };
+        if rc != libc::EINTR {
+            return;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sleep_until_never_returns_before_the_deadline() {
+        for _ in 0..20 {
+            let deadline = monotonic_ns() + 200_000;
+            sleep_until_ns(deadline);
+            assert!(monotonic_ns() >= deadline);
+        }
+    }
+
+    #[test]
+    fn a_deadline_in_the_past_returns_at_once() {
+        let before = monotonic_ns();
+        sleep_until_ns(before - 1_000_000_000);
+        // Not a timing assertion on speed: only that it did not sleep a second.
+        assert!(monotonic_ns() - before < 1_000_000_000);
+    }
+}

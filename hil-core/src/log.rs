@@ -1,0 +1,200 @@
+//! Off-thread logging. The loop pushes fixed-size, `Copy` records into a
+//! lock-free single-producer ring (`rtrb`); a writer thread drains it to files.
+//! A full ring drops the record and counts it: the loop never waits for the disk.
+//!
+//! Files written in the run directory:
+//! - `signals.csv`: one row per cycle, the system's signals (names from the system);
+//! - `tx_frames.jsonl`: every frame sent, with its signals decoded from the DBC;
+//! - `timing.csv`: one row per cycle.
+
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use can_protocol::{CanId, Database, Frame};
+
+use crate::timing::CycleTiming;
+
+/// Most signals one system can log per cycle.
+pub const MAX_SIGNALS: usize = 48;
+
+/// One record for the writer.
+#[derive(Clone, Copy, Debug)]
+pub enum LogRecord {
+    /// The system's signals at the end of a cycle.
+    Signals {
+        /// Cycle index.
+        cycle: u64,
+        /// Values, in the order of the signal names given at start; `len` used.
+        values: [f64; MAX_SIGNALS],
+        /// Number of values used.
+        len: usize,
+    },
+    /// A frame the loop sent.
+    Tx {
+        /// Cycle index.
+        cycle: u64,
+        /// The frame.
+        frame: Frame,
+    },
+    /// A cycle's timing.
+    Timing(CycleTiming),
+}
+
+/// The loop's end of the log ring.
+#[derive(Debug)]
+pub struct LogProducer {
+    ring: rtrb::Producer<LogRecord>,
+    dropped: u64,
+}
+
+impl LogProducer {
+    /// Push a record; when the ring is full the record is dropped and counted.
+    pub fn push(&mut self, record: LogRecord) {
+        if self.ring.push(record).is_err() {
+            self.dropped += 1;
+        }
+    }
+    /// Records dropped so far.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+}
+
+/// What the writer needs to name things.
+#[derive(Debug, Clone)]
+pub struct LogLayout {
+    /// Directory for the files (created if missing).
+    pub dir: PathBuf,
+    /// Names of the signal columns.
+    pub signal_names: Vec<String>,
+    /// DBC used to name and decode sent frames.
+    pub database: Database,
+    /// Loop period, to stamp rows with model time (end of cycle).
+    pub period_s: f64,
+}
+
+/// A running writer thread.
+#[derive(Debug)]
+pub struct LogWriter {
+    handle: JoinHandle<io::Result<u64>>,
+}
+
+impl LogWriter {
+    /// Create the files and start the writer; `capacity` records fit in the ring.
+    pub fn start(layout: LogLayout, capacity: usize) -> io::Result<(LogProducer, LogWriter)> {
+        std::fs::create_dir_all(&layout.dir)?;
+        let mut files = Files::create(&layout)?;
+        let (producer, mut consumer) = rtrb::RingBuffer::new(capacity);
+        let handle = std::thread::Builder::new().name("tvc-hil-log".into()).spawn(move || {
+            let mut written = 0u64;
+            loop {
+                match consumer.pop() {
+                    Ok(record) => {
+                        files.write(&layout, &record)?;
+                        written += 1;
+                    }
+                    Err(_) if consumer.is_abandoned() => break,
+                    Err(_) => std::thread::sleep(Duration::from_millis(1)),
+                }
+            }
+            files.flush()?;
+            Ok(written)
+        })?;
+        Ok((LogProducer { ring: producer, dropped: 0 }, LogWriter { handle }))
+    }
+
+    /// Wait for the writer to drain the ring (the producer must be dropped first).
+    /// Returns the number of records written.
+    pub fn finish(self) -> io::Result<u64> {
+        match self.handle.join() {
+            Ok(result) => result,
+            Err(_) => Err(io::Error::other("log writer thread panicked")),
+        }
+    }
+}
+
+struct Files {
+    signals: BufWriter<File>,
+    tx: BufWriter<File>,
+    timing: BufWriter<File>,
+}
+
+fn create(dir: &Path, name: &str) -> io::Result<BufWriter<File>> {
+    let path = dir.join(name);
+    File::create(&path)
+        .map(BufWriter::new)
+        .map_err(|e| io::Error::new(e.kind(), format!("cannot create {}: {e}", path.display())))
+}
+
+impl Files {
+    fn create(layout: &LogLayout) -> io::Result<Files> {
+        let mut signals = create(&layout.dir, "signals.csv")?;
+        write!(signals, "cycle,t_s")?;
+        for name in &layout.signal_names {
+            write!(signals, ",{name}")?;
+        }
+        writeln!(signals)?;
+        let tx = create(&layout.dir, "tx_frames.jsonl")?;
+        let mut timing = create(&layout.dir, "timing.csv")?;
+        writeln!(timing, "cycle,wake_latency_ns,compute_ns,overrun")?;
+        Ok(Files { signals, tx, timing })
+    }
+
+    fn write(&mut self, layout: &LogLayout, record: &LogRecord) -> io::Result<()> {
+        match record {
+            LogRecord::Signals { cycle, values, len } => {
+                write!(self.signals, "{cycle},{}", end_of_cycle_s(*cycle, layout.period_s))?;
+                for v in &values[..(*len).min(MAX_SIGNALS)] {
+                    write!(self.signals, ",{v}")?;
+                }
+                writeln!(self.signals)
+            }
+            LogRecord::Tx { cycle, frame } => {
+                let line = tx_frame_json(&layout.database, *cycle, end_of_cycle_s(*cycle, layout.period_s), frame);
+                writeln!(self.tx, "{line}")
+            }
+            LogRecord::Timing(t) => {
+                let wake = t.wake_latency_ns.map(|w| w.to_string()).unwrap_or_default();
+                writeln!(self.timing, "{},{wake},{},{}", t.cycle, t.compute_ns, u8::from(t.overrun))
+            }
+        }
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.signals.flush()?;
+        self.tx.flush()?;
+        self.timing.flush()
+    }
+}
+
+/// Model time at the end of `cycle`.
+fn end_of_cycle_s(cycle: u64, period_s: f64) -> f64 {
+    (cycle + 1) as f64 * period_s
+}
+
+/// One `tx_frames.jsonl` line: the frame, its message name and decoded signals.
+pub fn tx_frame_json(database: &Database, cycle: u64, t_s: f64, frame: &Frame) -> String {
+    let mut signals = serde_json::Map::new();
+    let mut name = serde_json::Value::Null;
+    if let Some(message) = database.index_of_id(frame.id()).map(|i| &database.messages[i]) {
+        name = message.name.clone().into();
+        for signal in &message.signals {
+            let value = signal.decode(frame.data());
+            signals.insert(signal.name.clone(), serde_json::json!(value));
+        }
+    }
+    let data: String = frame.data().iter().map(|b| format!("{b:02x}")).collect();
+    serde_json::json!({
+        "cycle": cycle,
+        "t_s": t_s,
+        "id": frame.id().raw(),
+        "extended": matches!(frame.id(), CanId::Extended(_)),
+        "name": name,
+        "data": data,
+        "signals": signals,
+    })
+    .to_string()
+}

@@ -1,0 +1,360 @@
+//! The `tvc-hil` command line: parse arguments, build the bench from its
+//! configuration, open the bus, run the loop, report.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use can_protocol::{Database, TVC_BENCH_DBC};
+use clap::{Args, Parser, Subcommand};
+use hil_core::log::{LogLayout, LogWriter};
+use hil_core::{Bus, ClockMode, LoopbackBus, RunLimits, RunReport, Runner, SocketCanBus, StopReason};
+use serde_json::json;
+use thiserror::Error;
+
+use crate::bench::{Tracking, TvcBench};
+use crate::config::{BenchConfig, ClockKind, ConfigError};
+use crate::protocol::{BenchProtocol, ProtocolError, RxCounters};
+use crate::stand::TestStand;
+use crate::standin::{self, StandinReport};
+
+/// Hardware-in-the-loop bench simulator for the electro-mechanical actuators of a
+/// rocket engine's thrust vector control, over SocketCAN.
+#[derive(Debug, Parser)]
+#[command(name = "tvc-hil", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the bench loop. With no options: the embedded CALLISTO-class default on the
+    /// loopback bus, flown by the built-in flight-computer stand-in, in real time.
+    Run(RunArgs),
+}
+
+/// Options of `tvc-hil run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// TOML configuration (default: the embedded configs/callisto.toml).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// `loopback` (in-process, with the built-in stand-in peer) or a SocketCAN
+    /// interface such as `vcan0` or `can0` (default: the config's bus.interface).
+    #[arg(long, value_name = "IFACE|loopback")]
+    pub bus: Option<String>,
+    /// `realtime` (absolute deadlines) or `stepped` (one period per SYNC frame).
+    #[arg(long, value_enum)]
+    pub clock: Option<ClockKind>,
+    /// Model time to run, s; 0 runs until stopped (Ctrl-C, or no SYNC for the
+    /// sync timeout). Default: the config's loop.duration_s.
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Write signals.csv, tx_frames.jsonl, timing.csv and summary.json here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Stepped clock: stop after this long without a SYNC frame, s (default: the
+    /// config's loop.sync_timeout_s).
+    #[arg(long, value_name = "S")]
+    pub sync_timeout: Option<f64>,
+}
+
+/// Why a run could not start or finish.
+#[derive(Debug, Error)]
+pub enum AppError {
+    /// Bad configuration.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Bad command-line value.
+    #[error("{0}")]
+    Usage(String),
+    /// Bad DBC.
+    #[error("{path}: {source}")]
+    Dbc {
+        /// File.
+        path: String,
+        /// Why.
+        source: can_protocol::DbcLoadError,
+    },
+    /// The DBC lacks what the bench needs.
+    #[error("{path}: {source}")]
+    Protocol {
+        /// File.
+        path: String,
+        /// Why.
+        source: ProtocolError,
+    },
+    /// The bus could not be opened.
+    #[error(transparent)]
+    Bus(#[from] hil_core::BusError),
+    /// Writing outputs failed.
+    #[error("{0}")]
+    Output(String),
+}
+
+/// Run the command line; returns the process exit code.
+pub fn main(cli: Cli) -> Result<ExitCode, AppError> {
+    match cli.command {
+        Command::Run(args) => run(args),
+    }
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn request_stop(_signal: libc::c_int) {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+fn install_stop_handler() -> &'static AtomicBool {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, request_stop as extern "C" fn(libc::c_int) as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, request_stop as extern "C" fn(libc::c_int) as libc::sighandler_t);
+    }
+    &STOP
+}
+
+/// Everything a run needs, resolved from config and arguments.
+struct RunPlan {
+    config: BenchConfig,
+    iface: String,
+    clock: ClockKind,
+    cycles: Option<u64>,
+    sync_timeout: Duration,
+    database: Database,
+    dbc_name: String,
+}
+
+fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
+    let config = match &args.config {
+        Some(path) => BenchConfig::from_file(path)?,
+        None => BenchConfig::embedded()?,
+    };
+    let period = config.loop_.period_s;
+    let duration = args.duration.unwrap_or(config.loop_.duration_s);
+    if !(duration.is_finite() && duration >= 0.0) {
+        return Err(AppError::Usage(format!("--duration: must be a number of seconds >= 0, got {duration}")));
+    }
+    let cycles = (duration > 0.0).then(|| (duration / period).round().max(1.0) as u64);
+    let sync_timeout_s = args.sync_timeout.unwrap_or(config.loop_.sync_timeout_s);
+    if !(sync_timeout_s.is_finite() && sync_timeout_s > 0.0) {
+        return Err(AppError::Usage(format!("--sync-timeout: must be a positive number of seconds, got {sync_timeout_s}")));
+    }
+    let (database, dbc_name) = match &config.bus.dbc {
+        Some(path) => {
+            let name = path.display().to_string();
+            let db = Database::from_file(path).map_err(|source| AppError::Dbc { path: name.clone(), source })?;
+            (db, name)
+        }
+        None => {
+            let name = "<embedded can-protocol/dbc/tvc_bench.dbc>".to_string();
+            let db = Database::from_dbc_str(TVC_BENCH_DBC).map_err(|source| AppError::Dbc { path: name.clone(), source })?;
+            (db, name)
+        }
+    };
+    Ok(RunPlan {
+        iface: args.bus.clone().unwrap_or_else(|| config.bus.interface.clone()),
+        clock: args.clock.unwrap_or(config.loop_.clock),
+        cycles,
+        sync_timeout: Duration::from_secs_f64(sync_timeout_s),
+        database,
+        dbc_name,
+        config,
+    })
+}
+
+fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
+    let c = &plan.config;
+    let protocol = BenchProtocol::new(plan.database.clone(), c.loop_.period_s, c.bus.max_counter_jump)
+        .map_err(|source| AppError::Protocol { path: plan.dbc_name.clone(), source })?;
+    let stand = TestStand::new(&c.stand, &c.actuator).map_err(|e| {
+        AppError::Config(ConfigError::Key { file: "configuration".into(), key: e.field, reason: e.reason })
+    })?;
+    Ok(TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps))
+}
+
+fn run(args: RunArgs) -> Result<ExitCode, AppError> {
+    let plan = plan(&args)?;
+    let mut bench = build_bench(&plan)?;
+    let period_s = plan.config.loop_.period_s;
+    let clock = match plan.clock {
+        ClockKind::Realtime => ClockMode::Realtime,
+        ClockKind::Stepped => ClockMode::Stepped { sync_timeout: plan.sync_timeout },
+    };
+    let (log, writer) = match &args.out {
+        Some(dir) => {
+            let layout = LogLayout {
+                dir: dir.clone(),
+                signal_names: hil_core::BenchSystem::signal_names(&bench),
+                database: plan.database.clone(),
+                period_s,
+            };
+            let (producer, writer) = LogWriter::start(layout, 1 << 16)
+                .map_err(|e| AppError::Output(format!("--out {}: {e}", dir.display())))?;
+            (Some(producer), Some(writer))
+        }
+        None => (None, None),
+    };
+    let limits = RunLimits { max_cycles: plan.cycles, stop: Some(install_stop_handler()) };
+    let period = Duration::from_secs_f64(period_s);
+
+    let (report, standin) = if plan.iface == "loopback" {
+        let (sim_end, peer_end) = LoopbackBus::pair(4096);
+        let stepped = plan.clock == ClockKind::Stepped;
+        // Unbounded runs get a stepped stand-in that goes on until the simulator stops.
+        let standin_cycles = plan.cycles.unwrap_or(u64::MAX);
+        let handle = standin::spawn(peer_end, plan.database.clone(), plan.config.standin.steps.clone(), period_s, stepped, standin_cycles)
+            .map_err(|e| AppError::Output(format!("cannot start the flight-computer stand-in: {e}")))?;
+        let (report, log) = execute(sim_end, clock, period, log, &mut bench, limits, &plan);
+        drop(log);
+        let standin = handle.join().ok();
+        (report, standin)
+    } else {
+        let bus = SocketCanBus::open(&plan.iface)?;
+        let (report, log) = execute(bus, clock, period, log, &mut bench, limits, &plan);
+        drop(log);
+        (report, None)
+    };
+    if let Some(writer) = writer {
+        writer.finish().map_err(|e| AppError::Output(format!("writing the run's logs: {e}")))?;
+    }
+    let tracking = bench.tracking();
+    let rx = bench.protocol().counters();
+    let tx_clamped = bench.protocol().tx_clamped();
+    print_summary(&plan, &report, &tracking, &rx, tx_clamped, standin.as_ref());
+    if let Some(dir) = &args.out {
+        write_summary_json(dir, &plan, &report, &tracking, &rx, tx_clamped, standin.as_ref())?;
+    }
+    let stopped_early = report.stop_reason == StopReason::SyncTimeout && plan.cycles.is_some();
+    Ok(if stopped_early { ExitCode::from(3) } else { ExitCode::SUCCESS })
+}
+
+/// Run the loop on one bus; hands back the log producer so the caller can close it.
+fn execute<B: Bus>(
+    bus: B,
+    clock: ClockMode,
+    period: Duration,
+    log: Option<hil_core::log::LogProducer>,
+    bench: &mut TvcBench,
+    limits: RunLimits,
+    plan: &RunPlan,
+) -> (RunReport, Option<hil_core::log::LogProducer>) {
+    let mut runner = Runner::new(bus, clock, period, log);
+    println!(
+        "tvc-hil ready bus={} clock={} period_s={}",
+        plan.iface,
+        clock_name(plan.clock),
+        plan.config.loop_.period_s
+    );
+    let _ = std::io::stdout().flush();
+    let report = runner.run(bench, limits);
+    (report, runner.take_log())
+}
+
+fn clock_name(clock: ClockKind) -> &'static str {
+    match clock {
+        ClockKind::Realtime => "realtime",
+        ClockKind::Stepped => "stepped",
+    }
+}
+
+fn us(ns: f64) -> String {
+    format!("{:.1}", ns / 1000.0)
+}
+
+fn print_summary(plan: &RunPlan, r: &RunReport, t: &Tracking, rx: &RxCounters, tx_clamped: u64, standin: Option<&StandinReport>) {
+    let period = plan.config.loop_.period_s;
+    println!(
+        "run: {} cycles ({:.3} s model time) on {}, {} clock, period {} ms, {} substeps; stopped: {:?}",
+        r.cycles,
+        r.cycles as f64 * period,
+        plan.iface,
+        clock_name(plan.clock),
+        period * 1e3,
+        plan.config.loop_.substeps,
+        r.stop_reason
+    );
+    println!(
+        "rx: {} frames, {} commands accepted, {} bad CRC, {} bad counter, {} unknown id, {} bad DLC, {} SYNC ({} gaps), {} discarded, {} errors",
+        rx.frames, rx.cmd_accepted, rx.bad_crc, rx.bad_counter, rx.unknown_id, rx.bad_dlc, rx.sync, rx.sync_gaps, r.bus.rx_discarded, r.bus.rx_errors
+    );
+    println!(
+        "tx: {} frames, {} queue full, {} errors, {} values clamped to the DBC range",
+        r.bus.tx_frames, r.bus.tx_queue_full, r.bus.tx_errors, tx_clamped
+    );
+    println!(
+        "tracking: pitch error rms {:.4} deg, max {:.4} deg; yaw error rms {:.4} deg, max {:.4} deg",
+        t.pitch_rms_deg, t.pitch_max_deg, t.yaw_rms_deg, t.yaw_max_deg
+    );
+    let w = &r.timing.wake_latency_ns;
+    if w.count > 0 {
+        println!(
+            "timing: wake-up latency min/avg/p99/max = {}/{}/{}/{} us",
+            us(w.min as f64), us(w.avg), us(w.p99 as f64), us(w.max as f64)
+        );
+    }
+    let c = &r.timing.compute_ns;
+    println!(
+        "timing: compute min/avg/p99/max = {}/{}/{}/{} us; overruns {} ({} deadlines skipped)",
+        us(c.min as f64), us(c.avg), us(c.p99 as f64), us(c.max as f64), r.timing.overruns, r.timing.skipped_cycles
+    );
+    if let Some(s) = standin {
+        println!(
+            "stand-in: {} commands sent, {} frames received, {} E2E errors",
+            s.commands_sent, s.frames_received, s.e2e_errors
+        );
+    }
+    if r.log_dropped > 0 {
+        println!("log: {} records dropped (writer too slow)", r.log_dropped);
+    }
+}
+
+fn write_summary_json(
+    dir: &Path,
+    plan: &RunPlan,
+    r: &RunReport,
+    t: &Tracking,
+    rx: &RxCounters,
+    tx_clamped: u64,
+    standin: Option<&StandinReport>,
+) -> Result<(), AppError> {
+    let summary = json!({
+        "cycles": r.cycles,
+        "clock": clock_name(plan.clock),
+        "bus": plan.iface,
+        "period_s": plan.config.loop_.period_s,
+        "substeps": plan.config.loop_.substeps,
+        "stop_reason": r.stop_reason,
+        "rx": {
+            "frames": rx.frames,
+            "cmd_accepted": rx.cmd_accepted,
+            "bad_crc": rx.bad_crc,
+            "bad_counter": rx.bad_counter,
+            "unknown_id": rx.unknown_id,
+            "bad_dlc": rx.bad_dlc,
+            "sync": rx.sync,
+            "sync_gaps": rx.sync_gaps,
+            "discarded": r.bus.rx_discarded,
+            "errors": r.bus.rx_errors,
+        },
+        "tx": {
+            "frames": r.bus.tx_frames,
+            "errors": r.bus.tx_errors,
+            "queue_full": r.bus.tx_queue_full,
+            "overflow": r.bus.tx_overflow,
+            "clamped_values": tx_clamped,
+        },
+        "timing": r.timing,
+        "log": { "dropped": r.log_dropped },
+        "tracking": t,
+        "standin": standin,
+    });
+    let path = dir.join("summary.json");
+    let text = serde_json::to_string_pretty(&summary).map_err(|e| AppError::Output(e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(|e| AppError::Output(format!("cannot write {}: {e}", path.display())))
+}

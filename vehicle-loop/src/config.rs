@@ -1,0 +1,326 @@
+//! The bench configuration (TOML). Every table refuses unknown keys, so a typo is
+//! an error that names the key rather than a silently ignored setting.
+//!
+//! Errors name the file, the dotted key and the reason.
+
+use std::path::{Path, PathBuf};
+
+use ema_models::{ControllerParams, EmaParams, MotorParams, ParamError, PdeParams, TransmissionParams};
+use serde::Deserialize;
+use thiserror::Error;
+
+/// The configuration shipped in the repository and embedded in the binary.
+pub const DEFAULT_CONFIG_TOML: &str = include_str!("../../configs/callisto.toml");
+/// Name shown for the embedded configuration in messages.
+pub const DEFAULT_CONFIG_NAME: &str = "<embedded configs/callisto.toml>";
+
+/// A configuration that cannot be used.
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {reason}")]
+    Read {
+        /// File.
+        file: String,
+        /// OS error.
+        reason: String,
+    },
+    /// A key has the wrong type, is unknown, missing, or its value is out of range.
+    #[error("{file}: key `{key}`: {reason}")]
+    Key {
+        /// File.
+        file: String,
+        /// Dotted key path.
+        key: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// Which clock paces the loop.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockKind {
+    /// Absolute deadlines on the monotonic clock.
+    Realtime,
+    /// One period per SYNC frame.
+    Stepped,
+}
+
+/// `[loop]`: timing of the fixed-step loop.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LoopConfig {
+    /// Loop period, s.
+    pub period_s: f64,
+    /// Physics substeps per period.
+    pub substeps: u32,
+    /// Default clock.
+    pub clock: ClockKind,
+    /// Default run length, s (model time).
+    pub duration_s: f64,
+    /// Stepped clock: stop when no SYNC arrives for this long, s.
+    pub sync_timeout_s: f64,
+}
+
+/// `[bus]`: where frames go.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BusConfig {
+    /// `loopback` or a SocketCAN interface name (`vcan0`, `can0`).
+    pub interface: String,
+    /// DBC file (relative to the config file); the embedded reference DBC when absent.
+    #[serde(default)]
+    pub dbc: Option<PathBuf>,
+    /// Largest accepted forward step of a command's alive counter.
+    pub max_counter_jump: u16,
+}
+
+/// `[stand.nozzle]`: the gimballed engine's moving part.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct NozzleConfig {
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Centre of mass aft of the gimbal point along the engine axis, m.
+    pub com_offset_m: f64,
+    /// Principal moments of inertia about the gimbal point (axial, pitch, yaw), kg·m².
+    pub inertia_about_gimbal_kg_m2: [f64; 3],
+}
+
+/// `[stand]`: the engine on its test stand.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StandConfig {
+    /// Gravity in stand axes (x along the engine axis, aft), m/s².
+    pub gravity_m_s2: [f64; 3],
+    /// Gimbal range: commands are clamped to ±this, deg.
+    pub gimbal_limit_deg: f64,
+    /// The nozzle.
+    pub nozzle: NozzleConfig,
+}
+
+/// `[[actuator]]`: one EMA, its attach points and its component models.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorConfig {
+    /// Name (`EMA1` moves pitch, `EMA2` yaw in the reference geometry).
+    pub name: String,
+    /// Attach point on the structure, stand axes (origin at the gimbal), m.
+    pub structure_attach_m: [f64; 3],
+    /// Attach point on the nozzle, nozzle axes at zero deflection, m.
+    pub nozzle_attach_m: [f64; 3],
+    /// EMA control system.
+    pub controller: ControllerParams,
+    /// Power drive electronics.
+    pub pde: PdeParams,
+    /// Motor.
+    pub motor: MotorParams,
+    /// Roller screw.
+    pub transmission: TransmissionParams,
+}
+
+impl ActuatorConfig {
+    /// The component parameters as one record.
+    pub fn ema_params(&self) -> EmaParams {
+        EmaParams {
+            controller: self.controller.clone(),
+            pde: self.pde.clone(),
+            motor: self.motor.clone(),
+            transmission: self.transmission.clone(),
+        }
+    }
+}
+
+/// `[standin]`: the built-in flight-computer stand-in used on the loopback bus.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StandinConfig {
+    /// Time-tagged command steps: `[t_s, pitch_deg, yaw_deg]`, held until the next.
+    pub steps: Vec<[f64; 3]>,
+}
+
+/// The whole configuration.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BenchConfig {
+    /// Loop timing.
+    #[serde(rename = "loop")]
+    pub loop_: LoopConfig,
+    /// Bus.
+    pub bus: BusConfig,
+    /// Test stand.
+    pub stand: StandConfig,
+    /// Actuators (exactly two).
+    pub actuator: Vec<ActuatorConfig>,
+    /// Flight-computer stand-in for the loopback bus.
+    pub standin: StandinConfig,
+}
+
+impl BenchConfig {
+    /// The embedded default.
+    pub fn embedded() -> Result<Self, ConfigError> {
+        Self::from_toml(DEFAULT_CONFIG_TOML, DEFAULT_CONFIG_NAME)
+    }
+
+    /// Read and check a file.
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read { file: file.clone(), reason: e.to_string() })?;
+        let mut config = Self::from_toml(&text, &file)?;
+        if let Some(dbc) = config.bus.dbc.as_mut() {
+            if dbc.is_relative() {
+                *dbc = path.parent().unwrap_or(Path::new(".")).join(&*dbc);
+            }
+        }
+        Ok(config)
+    }
+
+    /// Parse and check TOML text; `file` names it in errors.
+    pub fn from_toml(text: &str, file: &str) -> Result<Self, ConfigError> {
+        let deserializer = toml::Deserializer::parse(text).map_err(|e| ConfigError::Key {
+            file: file.to_string(),
+            key: "(syntax)".to_string(),
+            reason: one_line(&e.to_string()),
+        })?;
+        let config: BenchConfig = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+            let key = e.path().to_string();
+            ConfigError::Key {
+                file: file.to_string(),
+                key: if key.is_empty() || key == "." { "(top level)".to_string() } else { key },
+                reason: one_line(&e.into_inner().to_string()),
+            }
+        })?;
+        config.validate().map_err(|e| ConfigError::Key { file: file.to_string(), key: e.field, reason: e.reason })?;
+        Ok(config)
+    }
+
+    /// Range and consistency checks serde cannot express.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let l = &self.loop_;
+        positive("loop.period_s", l.period_s)?;
+        if l.period_s > 1.0 {
+            return Err(ParamError::new("loop.period_s", format!("{} s is longer than the 1 s this bench supports", l.period_s)));
+        }
+        if l.substeps == 0 || l.substeps > 1000 {
+            return Err(ParamError::new("loop.substeps", format!("must be 1..=1000, got {}", l.substeps)));
+        }
+        non_negative("loop.duration_s", l.duration_s)?;
+        positive("loop.sync_timeout_s", l.sync_timeout_s)?;
+        if self.bus.interface.is_empty() {
+            return Err(ParamError::new("bus.interface", "must not be empty"));
+        }
+        if self.bus.max_counter_jump == 0 {
+            return Err(ParamError::new("bus.max_counter_jump", "must be at least 1"));
+        }
+        let s = &self.stand;
+        if s.gravity_m_s2.iter().any(|g| !g.is_finite()) {
+            return Err(ParamError::new("stand.gravity_m_s2", "must be finite"));
+        }
+        positive("stand.gimbal_limit_deg", s.gimbal_limit_deg)?;
+        if s.gimbal_limit_deg >= 30.0 {
+            return Err(ParamError::new("stand.gimbal_limit_deg", "must be below 30 deg (the Cardan model's range of validity here)"));
+        }
+        positive("stand.nozzle.mass_kg", s.nozzle.mass_kg)?;
+        non_negative("stand.nozzle.com_offset_m", s.nozzle.com_offset_m)?;
+        for (i, inertia) in s.nozzle.inertia_about_gimbal_kg_m2.iter().enumerate() {
+            positive(&format!("stand.nozzle.inertia_about_gimbal_kg_m2[{i}]"), *inertia)?;
+        }
+        if self.actuator.len() != 2 {
+            return Err(ParamError::new("actuator", format!("exactly two [[actuator]] tables are needed, found {}", self.actuator.len())));
+        }
+        for (i, a) in self.actuator.iter().enumerate() {
+            let at = format!("actuator[{i}]");
+            let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
+            if !finite(&a.structure_attach_m) || !finite(&a.nozzle_attach_m) {
+                return Err(ParamError::new(format!("{at}.structure_attach_m"), "attach points must be finite"));
+            }
+            a.ema_params().validate().map_err(|e| e.within(&at))?;
+        }
+        for (i, step) in self.standin.steps.iter().enumerate() {
+            if step.iter().any(|v| !v.is_finite()) {
+                return Err(ParamError::new(format!("standin.steps[{i}]"), "must be finite"));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::new(field, format!("must be a positive finite number, got {v}")))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::new(field, format!("must be a finite number >= 0, got {v}")))
+    }
+}
+
+/// toml's messages span several lines (with a source excerpt); keep them readable in one.
+fn one_line(message: &str) -> String {
+    message.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_embedded_default_loads() {
+        let c = BenchConfig::embedded().unwrap();
+        assert_eq!(c.actuator.len(), 2);
+        assert_eq!(c.bus.interface, "loopback");
+    }
+
+    fn error_for(edit: impl Fn(&str) -> String) -> String {
+        let text = edit(DEFAULT_CONFIG_TOML);
+        BenchConfig::from_toml(&text, "bench.toml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_wrong_type_names_file_key_and_reason() {
+        let msg = error_for(|t| t.replacen("period_s = 0.001", "period_s = \"fast\"", 1));
+        assert!(msg.contains("bench.toml") && msg.contains("loop.period_s") && msg.contains("invalid type"), "{msg}");
+    }
+
+    #[test]
+    fn an_unknown_key_is_an_error() {
+        let msg = error_for(|t| t.replacen("substeps = 10", "substeps = 10\nsubstepz = 3", 1));
+        assert!(msg.contains("substepz") && msg.contains("unknown field"), "{msg}");
+    }
+
+    #[test]
+    fn an_out_of_range_value_names_its_key() {
+        let msg = error_for(|t| t.replacen("rotor_inertia_kg_m2 = 1.5e-4", "rotor_inertia_kg_m2 = -1.0", 1));
+        assert!(msg.contains("actuator[0].motor.rotor_inertia_kg_m2"), "{msg}");
+    }
+
+    #[test]
+    fn a_syntax_error_is_reported() {
+        let msg = error_for(|t| format!("{t}\n[[[oops"));
+        assert!(msg.contains("bench.toml"), "{msg}");
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn arbitrary_text_never_panics(text in "\\PC{0,200}") {
+            let _ = BenchConfig::from_toml(&text, "x.toml");
+        }
+
+        #[test]
+        fn mutated_default_never_panics(pos in 0usize..4000, byte in 0u8..128) {
+            let mut bytes = DEFAULT_CONFIG_TOML.as_bytes().to_vec();
+            let at = pos % bytes.len();
+            bytes[at] = byte;
+            if let Ok(text) = String::from_utf8(bytes) {
+                let _ = BenchConfig::from_toml(&text, "x.toml");
+            }
+        }
+    }
+}

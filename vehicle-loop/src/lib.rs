@@ -1,0 +1,12 @@
+//! The tvc-hil bench: the gimballed engine on its test stand ([`stand`]), moved by
+//! two EMAs (`ema-models`), wired to the CAN protocol ([`protocol`]) as a
+//! [`hil_core::BenchSystem`] ([`bench`]), configured from TOML ([`config`]), and
+//! the `tvc-hil` command line that runs it ([`app`]).
+#![deny(missing_docs, missing_debug_implementations)]
+
+pub mod app;
+pub mod bench;
+pub mod config;
+pub mod protocol;
+pub mod stand;
+pub mod standin;

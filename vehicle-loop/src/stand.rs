@@ -1,0 +1,406 @@
+//! The engine on a test stand: a nozzle on a two-axis (Cardan) gimbal, moved by
+//! two EMAs acting between attach points on the structure and on the nozzle.
+//!
+//! Coordinates `q = [pitch, yaw]`: the outer gimbal turns about the stand's y axis
+//! (pitch), the inner one about the nozzle's z axis (yaw): `R(q) = Ry(pitch)·Rz(yaw)`,
+//! so the body angular velocity is `ω = Jω(q)·q̇` with `Jω = [Rz(yaw)ᵀ·e_y, e_z]`.
+//!
+//! Dynamics (a rigid body about a fixed point, in reduced coordinates, solved
+//! exactly with a 2×2 mass-matrix solve each substep):
+//!
+//! ```text
+//! (Jωᵀ I Jω + Σ m_i a_iᵀ a_i) q̈ = Σ a_iᵀ (f_i − m_i c_i) + Jωᵀ (τ_gravity − I J̇ω q̇ − ω × I ω)
+//! ```
+//!
+//! with `I` the nozzle inertia about the gimbal, `a_i = ∂L_i/∂q` the stroke Jacobian of
+//! actuator i (pin-to-pin length `L_i = |R·B_i − A_i|`), `c_i = L̈_i − a_i q̈` its
+//! velocity-product term, and `(f_i, m_i)` the actuator's [`LoadPort`]: its force and
+//! the mass rigidly tied to its stroke (the rotor reflected through the screw).
+//! The thrust acts through the gimbal point and so exerts no moment about it.
+//! Integration: semi-implicit (symplectic) Euler per substep.
+
+use ema_models::{Ema, EmaOutputs, LoadPort, StrokeState};
+use nalgebra::{Matrix2, Matrix3, Matrix3x2, RowVector2, Vector2, Vector3};
+
+use crate::config::{ActuatorConfig, StandConfig};
+
+/// Attach-point geometry of one actuator.
+#[derive(Clone, Copy, Debug)]
+pub struct ActuatorGeometry {
+    /// Attach point on the structure, stand axes, m.
+    pub structure_attach_m: Vector3<f64>,
+    /// Attach point on the nozzle, nozzle axes, m.
+    pub nozzle_attach_m: Vector3<f64>,
+    /// Pin-to-pin length at zero deflection, m.
+    pub neutral_length_m: f64,
+}
+
+impl ActuatorGeometry {
+    /// Geometry from the configured attach points.
+    pub fn new(structure: [f64; 3], nozzle: [f64; 3]) -> Self {
+        let structure_attach_m = Vector3::from(structure);
+        let nozzle_attach_m = Vector3::from(nozzle);
+        ActuatorGeometry { structure_attach_m, nozzle_attach_m, neutral_length_m: (nozzle_attach_m - structure_attach_m).norm() }
+    }
+}
+
+/// Rotation of the nozzle, `Ry(pitch)·Rz(yaw)`.
+pub fn rotation(q: Vector2<f64>) -> Matrix3<f64> {
+    let (sp, cp) = q[0].sin_cos();
+    let (sy, cy) = q[1].sin_cos();
+    let ry = Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp);
+    let rz = Matrix3::new(cy, -sy, 0.0, sy, cy, 0.0, 0.0, 0.0, 1.0);
+    ry * rz
+}
+
+/// `Jω(q)`: body angular velocity per coordinate rate.
+fn angular_jacobian(q: Vector2<f64>) -> Matrix3x2<f64> {
+    let (sy, cy) = q[1].sin_cos();
+    Matrix3x2::new(sy, 0.0, cy, 0.0, 0.0, 1.0)
+}
+
+/// `J̇ω(q, q̇)·q̇`.
+fn angular_jacobian_dot_qdot(q: Vector2<f64>, qd: Vector2<f64>) -> Vector3<f64> {
+    let (sy, cy) = q[1].sin_cos();
+    Vector3::new(cy, -sy, 0.0) * (qd[1] * qd[0])
+}
+
+/// Kinematics of one actuator at a configuration.
+#[derive(Clone, Copy, Debug)]
+struct StrokeKinematics {
+    /// Stroke (length minus neutral length), m.
+    stroke_m: f64,
+    /// Stroke rate, m/s.
+    rate_m_s: f64,
+    /// `∂L/∂q`.
+    jacobian: RowVector2<f64>,
+    /// `L̈ − a·q̈`, m/s².
+    velocity_term: f64,
+}
+
+fn stroke_kinematics(g: &ActuatorGeometry, q: Vector2<f64>, qd: Vector2<f64>) -> StrokeKinematics {
+    let r = rotation(q);
+    let jw = angular_jacobian(q);
+    let p = r * g.nozzle_attach_m; // attach point on the nozzle, stand axes
+    let d = p - g.structure_attach_m;
+    let length = d.norm();
+    let u = d / length;
+    // a = (B × Rᵀu)ᵀ Jω
+    let lever = g.nozzle_attach_m.cross(&(r.transpose() * u));
+    let jacobian = lever.transpose() * jw;
+    let omega_s = r * (jw * qd);
+    let p_dot = omega_s.cross(&p);
+    let rate = u.dot(&p_dot);
+    let alpha_vel_s = r * angular_jacobian_dot_qdot(q, qd);
+    let p_ddot_vel = alpha_vel_s.cross(&p) + omega_s.cross(&p_dot);
+    let velocity_term = u.dot(&p_ddot_vel) + (p_dot.norm_squared() - rate * rate) / length;
+    StrokeKinematics { stroke_m: length - g.neutral_length_m, rate_m_s: rate, jacobian, velocity_term }
+}
+
+/// Strokes at a deflection (the inverse kinematics of the commands).
+pub fn strokes_from_angles(geometry: &[ActuatorGeometry; 2], q: Vector2<f64>) -> Vector2<f64> {
+    Vector2::new(
+        stroke_kinematics(&geometry[0], q, Vector2::zeros()).stroke_m,
+        stroke_kinematics(&geometry[1], q, Vector2::zeros()).stroke_m,
+    )
+}
+
+/// Deflection from the two strokes (as a controller would from its LVDTs), by
+/// Newton's method from zero deflection. `None` when the strokes are unreachable.
+pub fn angles_from_strokes(geometry: &[ActuatorGeometry; 2], strokes_m: Vector2<f64>) -> Option<Vector2<f64>> {
+    let mut q = Vector2::zeros();
+    for _ in 0..20 {
+        let k0 = stroke_kinematics(&geometry[0], q, Vector2::zeros());
+        let k1 = stroke_kinematics(&geometry[1], q, Vector2::zeros());
+        let residual = Vector2::new(k0.stroke_m, k1.stroke_m) - strokes_m;
+        if residual.amax() < 1e-13 {
+            return Some(q);
+        }
+        let jac = Matrix2::from_rows(&[k0.jacobian, k1.jacobian]);
+        q -= jac.try_inverse()? * residual;
+        if !q.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+    }
+    None
+}
+
+/// The nozzle and its two actuators.
+#[derive(Clone, Debug)]
+pub struct TestStand {
+    geometry: [ActuatorGeometry; 2],
+    emas: [Ema; 2],
+    inertia: Matrix3<f64>,
+    mass_kg: f64,
+    com_body_m: Vector3<f64>,
+    gravity_m_s2: Vector3<f64>,
+    q: Vector2<f64>,
+    qd: Vector2<f64>,
+    kin: [StrokeKinematics; 2],
+}
+
+impl TestStand {
+    /// Build from the configuration (already validated).
+    pub fn new(stand: &StandConfig, actuators: &[ActuatorConfig]) -> Result<Self, ema_models::ParamError> {
+        let geometry = [
+            ActuatorGeometry::new(actuators[0].structure_attach_m, actuators[0].nozzle_attach_m),
+            ActuatorGeometry::new(actuators[1].structure_attach_m, actuators[1].nozzle_attach_m),
+        ];
+        let i = stand.nozzle.inertia_about_gimbal_kg_m2;
+        let inertia = Matrix3::from_diagonal(&Vector3::new(i[0], i[1], i[2]));
+        let zero = Vector2::zeros();
+        let mass_matrix = angular_jacobian(zero).transpose() * inertia * angular_jacobian(zero);
+        let inv = mass_matrix.try_inverse().ok_or_else(|| ema_models::ParamError::new("stand.nozzle", "singular inertia"))?;
+        let mut emas = Vec::with_capacity(2);
+        for (k, (a, g)) in actuators.iter().zip(&geometry).enumerate() {
+            // The load's inertia seen along this stroke at zero deflection: 1/(a M⁻¹ aᵀ).
+            let jac = stroke_kinematics(g, zero, zero).jacobian;
+            let compliance = (jac * inv * jac.transpose())[0];
+            if !(compliance.is_finite() && compliance > 0.0) {
+                return Err(ema_models::ParamError::new(
+                    format!("actuator[{k}].nozzle_attach_m"),
+                    "the actuator has no lever arm about the gimbal",
+                ));
+            }
+            emas.push(Ema::new(&a.ema_params(), 1.0 / compliance).map_err(|e| e.within(&format!("actuator[{k}]")))?);
+        }
+        let jac = Matrix2::from_rows(&[stroke_kinematics(&geometry[0], zero, zero).jacobian, stroke_kinematics(&geometry[1], zero, zero).jacobian]);
+        if jac.determinant().abs() < 1e-6 {
+            return Err(ema_models::ParamError::new("actuator", "the two actuators cannot move pitch and yaw independently"));
+        }
+        let mut stand = TestStand {
+            geometry,
+            emas: [emas[0], emas[1]],
+            inertia,
+            mass_kg: stand.nozzle.mass_kg,
+            com_body_m: Vector3::new(stand.nozzle.com_offset_m, 0.0, 0.0),
+            gravity_m_s2: Vector3::from(stand.gravity_m_s2),
+            q: zero,
+            qd: zero,
+            kin: [stroke_kinematics(&geometry[0], zero, zero), stroke_kinematics(&geometry[1], zero, zero)],
+        };
+        stand.reset();
+        Ok(stand)
+    }
+
+    /// Back to rest at zero deflection.
+    pub fn reset(&mut self) {
+        self.q = Vector2::zeros();
+        self.qd = Vector2::zeros();
+        self.update_kinematics();
+        for k in 0..2 {
+            self.emas[k].reset_to(self.stroke_state(k));
+        }
+    }
+
+    /// The actuator geometry.
+    pub fn geometry(&self) -> &[ActuatorGeometry; 2] {
+        &self.geometry
+    }
+
+    /// Deflection `[pitch, yaw]`, rad.
+    pub fn angles_rad(&self) -> Vector2<f64> {
+        self.q
+    }
+
+    /// Deflection rates, rad/s.
+    pub fn rates_rad_s(&self) -> Vector2<f64> {
+        self.qd
+    }
+
+    /// Measured strokes, m.
+    pub fn strokes_m(&self) -> Vector2<f64> {
+        Vector2::new(self.kin[0].stroke_m, self.kin[1].stroke_m)
+    }
+
+    /// Actuator outputs.
+    pub fn ema_outputs(&self, k: usize) -> EmaOutputs {
+        self.emas[k].outputs()
+    }
+
+    /// The actuators (read-only).
+    pub fn emas(&self) -> &[Ema; 2] {
+        &self.emas
+    }
+
+    fn stroke_state(&self, k: usize) -> StrokeState {
+        StrokeState { stroke_m: self.kin[k].stroke_m, stroke_rate_m_s: self.kin[k].rate_m_s }
+    }
+
+    fn update_kinematics(&mut self) {
+        for k in 0..2 {
+            self.kin[k] = stroke_kinematics(&self.geometry[k], self.q, self.qd);
+        }
+    }
+
+    /// Mechanical energy: kinetic (nozzle and the rotors rigidly tied to it) plus
+    /// gravitational potential, J.
+    pub fn mechanical_energy_j(&self) -> f64 {
+        let w = angular_jacobian(self.q) * self.qd;
+        let mut energy = 0.5 * w.dot(&(self.inertia * w));
+        for k in 0..2 {
+            let rotor_speed = self.emas[k].ratio_rad_per_m() * self.kin[k].rate_m_s;
+            energy += 0.5 * self.emas[k].rotor_inertia_kg_m2() * rotor_speed * rotor_speed;
+        }
+        let com_stand = rotation(self.q) * self.com_body_m;
+        energy - self.mass_kg * self.gravity_m_s2.dot(&com_stand)
+    }
+
+    /// Advance by `dt` with stroke commands `stroke_cmd_m`.
+    pub fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64) {
+        let mut ports = [LoadPort::default(); 2];
+        for k in 0..2 {
+            ports[k] = self.emas[k].drive(stroke_cmd_m[k], self.stroke_state(k), dt);
+        }
+        let stroke_accel = self.integrate(&ports, dt);
+        for k in 0..2 {
+            self.emas[k].complete(stroke_accel[k], self.stroke_state(k), dt);
+        }
+    }
+
+    /// The multibody step for given actuator ports; returns the stroke accelerations.
+    fn integrate(&mut self, ports: &[LoadPort; 2], dt: f64) -> [f64; 2] {
+        let jw = angular_jacobian(self.q);
+        let r = rotation(self.q);
+        let w = jw * self.qd;
+        let gravity_torque = self.com_body_m.cross(&(r.transpose() * (self.gravity_m_s2 * self.mass_kg)));
+        let gyro = self.inertia * angular_jacobian_dot_qdot(self.q, self.qd) + w.cross(&(self.inertia * w));
+        let mut mass = jw.transpose() * self.inertia * jw;
+        let mut force = jw.transpose() * (gravity_torque - gyro);
+        for k in 0..2 {
+            let a = self.kin[k].jacobian;
+            mass += a.transpose() * a * ports[k].rigid_mass_kg;
+            force += a.transpose() * (ports[k].force_n - ports[k].rigid_mass_kg * self.kin[k].velocity_term);
+        }
+        // The mass matrix is symmetric positive definite; a 2×2 inverse cannot fail for it.
+        let qdd = mass.try_inverse().map_or(Vector2::zeros(), |inv| inv * force);
+        let stroke_accel = [
+            (self.kin[0].jacobian * qdd)[0] + self.kin[0].velocity_term,
+            (self.kin[1].jacobian * qdd)[0] + self.kin[1].velocity_term,
+        ];
+        self.qd += qdd * dt;
+        self.q += self.qd * dt;
+        self.update_kinematics();
+        stroke_accel
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::BenchConfig;
+
+    fn default_stand() -> TestStand {
+        let c = BenchConfig::embedded().unwrap();
+        TestStand::new(&c.stand, &c.actuator).unwrap()
+    }
+
+    fn grid() -> impl Iterator<Item = Vector2<f64>> {
+        (-6..=6).flat_map(|p| (-6..=6).map(move |y| Vector2::new(f64::from(p).to_radians(), f64::from(y).to_radians())))
+    }
+
+    #[test]
+    fn angles_and_strokes_round_trip_over_the_gimbal_range() {
+        let stand = default_stand();
+        for q in grid() {
+            let strokes = strokes_from_angles(stand.geometry(), q);
+            let back = angles_from_strokes(stand.geometry(), strokes).unwrap();
+            assert!((back - q).amax() < 1e-11, "{q} -> {strokes} -> {back}");
+        }
+    }
+
+    /// Zero deflection, default geometry: EMA1 along x at z = 0.45 m from the gimbal
+    /// moves pitch with a 0.45 m lever arm; EMA2 at y = -0.45 m moves yaw likewise.
+    #[test]
+    fn lever_arms_at_neutral_are_the_attach_offsets() {
+        let stand = default_stand();
+        let a1 = stroke_kinematics(&stand.geometry()[0], Vector2::zeros(), Vector2::zeros()).jacobian;
+        let a2 = stroke_kinematics(&stand.geometry()[1], Vector2::zeros(), Vector2::zeros()).jacobian;
+        assert!((a1[0] - 0.45).abs() < 1e-12 && a1[1].abs() < 1e-12, "{a1}");
+        assert!(a2[0].abs() < 1e-12 && (a2[1] - 0.45).abs() < 1e-12, "{a2}");
+    }
+
+    #[test]
+    fn stroke_jacobian_and_velocity_term_match_finite_differences() {
+        let stand = default_stand();
+        let h = 1e-6;
+        for g in stand.geometry() {
+            for q in grid().step_by(7) {
+                let qd = Vector2::new(0.3, -0.2);
+                let qdd = Vector2::new(1.5, 2.0);
+                let k = stroke_kinematics(g, q, qd);
+                let length = |q: Vector2<f64>| stroke_kinematics(g, q, Vector2::zeros()).stroke_m;
+                for j in 0..2 {
+                    let mut e = Vector2::zeros();
+                    e[j] = h;
+                    let fd = (length(q + e) - length(q - e)) / (2.0 * h);
+                    assert!((fd - k.jacobian[j]).abs() < 1e-8, "dL/dq{j}: {fd} vs {}", k.jacobian[j]);
+                }
+                // L along q(t) = q + qd t + qdd t²/2: L̈(0) by central differences.
+                let path = |t: f64| length(q + qd * t + qdd * (0.5 * t * t));
+                let dt = 1e-4;
+                let l_ddot = (path(dt) - 2.0 * path(0.0) + path(-dt)) / (dt * dt);
+                let l_dot = (path(dt) - path(-dt)) / (2.0 * dt);
+                assert!((l_dot - k.rate_m_s).abs() < 1e-8, "{l_dot} vs {}", k.rate_m_s);
+                let predicted = (k.jacobian * qdd)[0] + k.velocity_term;
+                assert!((l_ddot - predicted).abs() < 1e-5, "{l_ddot} vs {predicted}");
+            }
+        }
+    }
+
+    /// Unpowered actuators (zero torque, rotors still tied to the strokes): the nozzle is
+    /// a pendulum. Small-angle frequency ω² = m·g·l / (J_yy + J_rotor·N²·r²), r = 0.45 m;
+    /// energy is conserved by the (symplectic) integrator to within its O(dt) wobble.
+    #[test]
+    fn unpowered_nozzle_swings_as_the_closed_form_pendulum() {
+        let mut stand = default_stand();
+        let ratio = stand.emas()[0].ratio_rad_per_m();
+        let rotor = stand.emas()[0].rotor_inertia_kg_m2();
+        let rigid = rotor * ratio * ratio;
+        let ports = [LoadPort { force_n: 0.0, rigid_mass_kg: rigid }; 2];
+        stand.q = Vector2::new(0.2f64.to_radians(), 0.0);
+        stand.update_kinematics();
+        let e0 = stand.mechanical_energy_j();
+        let dt = 1e-4;
+        let mut crossings = Vec::new();
+        let mut prev = stand.q[0];
+        let mut worst_energy = 0.0f64;
+        for i in 1..=200_000 {
+            stand.integrate(&ports, dt);
+            let now = stand.q[0];
+            if prev > 0.0 && now <= 0.0 {
+                crossings.push(i as f64 * dt - dt * now / (now - prev));
+            }
+            prev = now;
+            worst_energy = worst_energy.max((stand.mechanical_energy_j() - e0).abs());
+        }
+        let periods = (crossings.len() - 1) as f64;
+        let measured_period = (crossings[crossings.len() - 1] - crossings[0]) / periods;
+        let omega = (100.0 * 9.80665 * 0.4 / (30.0 + rigid * 0.45 * 0.45)).sqrt();
+        let expected_period = 2.0 * std::f64::consts::PI / omega;
+        assert!((measured_period / expected_period - 1.0).abs() < 0.002, "{measured_period} vs {expected_period}");
+        let swing_energy = 100.0 * 9.80665 * 0.4 * (1.0 - 0.2f64.to_radians().cos());
+        assert!(worst_energy < 0.01 * swing_energy, "energy error {worst_energy} J of {swing_energy} J");
+        // EMA2's rotor, tied to a stroke that pitch changes at second order, couples a
+        // little into yaw (the geometry has no y-mirror symmetry); it must stay tiny.
+        assert!(stand.q[1].abs() < 1e-5, "yaw moved: {}", stand.q[1]);
+    }
+
+    /// With gravity off and both axes swinging, the Cardan coupling must still conserve energy.
+    #[test]
+    fn coupled_free_motion_conserves_energy() {
+        let mut stand = default_stand();
+        stand.gravity_m_s2 = Vector3::zeros();
+        let rigid = stand.emas()[0].rotor_inertia_kg_m2() * stand.emas()[0].ratio_rad_per_m().powi(2);
+        let ports = [LoadPort { force_n: 0.0, rigid_mass_kg: rigid }; 2];
+        stand.q = Vector2::new(0.03, -0.02);
+        stand.qd = Vector2::new(0.5, 0.8);
+        stand.update_kinematics();
+        let e0 = stand.mechanical_energy_j();
+        for _ in 0..1000 {
+            stand.integrate(&ports, 1e-5);
+        }
+        let e1 = stand.mechanical_energy_j();
+        assert!((e1 / e0 - 1.0).abs() < 1e-4, "{e0} -> {e1}");
+    }
+}

@@ -1,0 +1,150 @@
+//! The built-in flight-computer stand-in: on the loopback bus it plays the peer,
+//! flying the configured command profile, so `tvc-hil run` works on any machine.
+//! It runs on its own thread and checks the E2E protection of what it receives,
+//! as a real flight computer would.
+
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use can_protocol::{Database, E2eReceiver, E2eSender};
+use hil_core::clock::{monotonic_ns, sleep_until_ns};
+use hil_core::{Bus, LoopbackBus};
+use serde::Serialize;
+
+/// What the stand-in saw.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct StandinReport {
+    /// Commands sent.
+    pub commands_sent: u64,
+    /// SYNC frames sent (stepped clock).
+    pub syncs_sent: u64,
+    /// Frames received from the simulator.
+    pub frames_received: u64,
+    /// Received frames that failed the E2E check.
+    pub e2e_errors: u64,
+}
+
+/// The command at time `t_s`: the last step at or before it.
+pub fn command_at(steps: &[[f64; 3]], t_s: f64) -> (f64, f64) {
+    steps.iter().take_while(|s| s[0] <= t_s).last().map_or((0.0, 0.0), |s| (s[1], s[2]))
+}
+
+struct Peer {
+    bus: LoopbackBus,
+    db: Database,
+    cmd: usize,
+    sync: usize,
+    state: usize,
+    cmd_sender: E2eSender,
+    receivers: Vec<E2eReceiver>,
+    report: StandinReport,
+}
+
+impl Peer {
+    fn send_command(&mut self, pitch_deg: f64, yaw_deg: f64) {
+        let m = &self.db.messages[self.cmd];
+        let mut frame = m.new_frame();
+        if let (Some(p), Some(y)) = (m.signal("PitchCmd"), m.signal("YawCmd")) {
+            p.encode(frame.data_mut(), pitch_deg);
+            y.encode(frame.data_mut(), yaw_deg);
+        }
+        self.cmd_sender.seal(m, &mut frame);
+        if self.bus.send(&frame).is_ok() {
+            self.report.commands_sent += 1;
+        }
+    }
+
+    fn send_sync(&mut self, k: u64) {
+        let m = &self.db.messages[self.sync];
+        let mut frame = m.new_frame();
+        if let Some(s) = m.signal("SyncCounter") {
+            s.encode_raw(frame.data_mut(), k & 0xFF);
+        }
+        if self.bus.send(&frame).is_ok() {
+            self.report.syncs_sent += 1;
+        }
+    }
+
+    /// Drain received frames; returns the SimCycle of the last TVC_STATE seen.
+    fn drain(&mut self) -> Option<u64> {
+        let mut last_state_cycle = None;
+        while let Ok(Some(rx)) = self.bus.try_recv() {
+            self.report.frames_received += 1;
+            let Some(index) = self.db.index_of_id(rx.frame.id()) else { continue };
+            let m = &self.db.messages[index];
+            if m.e2e.is_some() && self.receivers[index].check(m, &rx.frame).is_err() {
+                self.report.e2e_errors += 1;
+            }
+            if index == self.state {
+                last_state_cycle = m.signal("SimCycle").map(|s| s.decode_raw(rx.frame.data()));
+            }
+        }
+        last_state_cycle
+    }
+}
+
+/// Start the stand-in on `bus` (the far end of the simulator's loopback bus).
+/// `stepped`: drive the simulator's stepped clock for `cycles` cycles, one SYNC
+/// each, waiting for each cycle's TVC_STATE. Otherwise send a command every
+/// period until the simulator closes its end.
+pub fn spawn(bus: LoopbackBus, db: Database, steps: Vec<[f64; 3]>, period_s: f64, stepped: bool, cycles: u64) -> std::io::Result<JoinHandle<StandinReport>> {
+    let (Some(cmd), Some(sync), Some(state)) = (db.message_index("TVC_CMD"), db.message_index("SYNC"), db.message_index("TVC_STATE")) else {
+        return Err(std::io::Error::other("the DBC lacks TVC_CMD, SYNC or TVC_STATE"));
+    };
+    let receivers = vec![E2eReceiver::new(1); db.messages.len()];
+    let mut peer = Peer { bus, db, cmd, sync, state, cmd_sender: E2eSender::default(), receivers, report: StandinReport::default() };
+    std::thread::Builder::new().name("fc-standin".into()).spawn(move || {
+        if stepped {
+            run_stepped(&mut peer, &steps, period_s, cycles);
+        } else {
+            run_realtime(&mut peer, &steps, period_s);
+        }
+        peer.report
+    })
+}
+
+fn run_stepped(peer: &mut Peer, steps: &[[f64; 3]], period_s: f64, cycles: u64) {
+    for k in 0..cycles {
+        let (pitch, yaw) = command_at(steps, k as f64 * period_s);
+        peer.send_command(pitch, yaw);
+        peer.send_sync(k);
+        let give_up = Instant::now() + Duration::from_secs(5);
+        loop {
+            if peer.drain() == Some(k & 0xFFFF) {
+                break;
+            }
+            if peer.bus.peer_gone() || Instant::now() > give_up {
+                return;
+            }
+            std::thread::sleep(Duration::from_micros(20));
+        }
+    }
+}
+
+fn run_realtime(peer: &mut Peer, steps: &[[f64; 3]], period_s: f64) {
+    let period_ns = (period_s * 1e9) as i64;
+    let start = monotonic_ns();
+    let mut k = 0i64;
+    while !peer.bus.peer_gone() {
+        let t_s = (k * period_ns) as f64 * 1e-9;
+        let (pitch, yaw) = command_at(steps, t_s);
+        peer.send_command(pitch, yaw);
+        peer.drain();
+        k += 1;
+        sleep_until_ns(start + k * period_ns);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn profile_holds_each_step_until_the_next() {
+        let steps = [[0.0, 0.0, 0.0], [0.3, 1.0, 0.0], [1.0, 1.0, -1.0]];
+        assert_eq!(command_at(&steps, 0.29), (0.0, 0.0));
+        assert_eq!(command_at(&steps, 0.3), (1.0, 0.0));
+        assert_eq!(command_at(&steps, 5.0), (1.0, -1.0));
+        assert_eq!(command_at(&[], 1.0), (0.0, 0.0));
+    }
+}

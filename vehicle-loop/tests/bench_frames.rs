@@ -1,0 +1,121 @@
+//! The bench's read path against hostile and malformed input, without any bus:
+//! frames go straight into the system, as the loop would hand them over.
+
+use can_protocol::{CanId, Database, E2eSender, Frame, TVC_BENCH_DBC};
+use hil_core::{BenchSystem, FrameKind, RxFrame, TxQueue};
+use proptest::prelude::*;
+use vehicle_loop::bench::TvcBench;
+use vehicle_loop::config::BenchConfig;
+use vehicle_loop::protocol::BenchProtocol;
+use vehicle_loop::stand::TestStand;
+
+fn bench() -> TvcBench {
+    let c = BenchConfig::embedded().unwrap();
+    let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
+    let protocol = BenchProtocol::new(db, c.loop_.period_s, c.bus.max_counter_jump).unwrap();
+    let stand = TestStand::new(&c.stand, &c.actuator).unwrap();
+    TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps)
+}
+
+struct Fc {
+    db: Database,
+    sender: E2eSender,
+}
+
+impl Fc {
+    fn new() -> Self {
+        Fc { db: Database::from_dbc_str(TVC_BENCH_DBC).unwrap(), sender: E2eSender::default() }
+    }
+    fn command(&mut self, pitch: f64, yaw: f64) -> Frame {
+        let m = self.db.message("TVC_CMD").unwrap();
+        let mut f = m.new_frame();
+        m.signal("PitchCmd").unwrap().encode(f.data_mut(), pitch);
+        m.signal("YawCmd").unwrap().encode(f.data_mut(), yaw);
+        self.sender.seal(m, &mut f);
+        f
+    }
+}
+
+fn rx(frame: Frame) -> RxFrame {
+    RxFrame { frame, timestamp_ns: None }
+}
+
+fn run_cycles(bench: &mut TvcBench, cycles: u64) {
+    let mut tx = TxQueue::with_capacity(16);
+    for k in 0..cycles {
+        bench.update(k);
+        tx.clear();
+        bench.write(k, &mut tx);
+    }
+}
+
+#[test]
+fn bad_crc_and_stale_counters_are_rejected_and_the_last_good_command_holds() {
+    let mut b = bench();
+    let mut fc = Fc::new();
+    assert_eq!(b.on_frame(&rx(fc.command(1.0, 0.0))), FrameKind::Other);
+    // Held back now, replayed at the end: a stale counter.
+    let stale = fc.command(3.0, 0.0);
+    // The next good frame: its counter moves by 2 (allowed), then it comes again (repeated).
+    let good = fc.command(1.0, 0.0);
+    b.on_frame(&rx(good));
+    b.on_frame(&rx(good));
+    // Bad CRC, commanding 3 deg.
+    let mut bad = fc.command(3.0, 0.0);
+    bad.data_mut()[7] ^= 0x5A;
+    b.on_frame(&rx(bad));
+    b.on_frame(&rx(stale));
+    run_cycles(&mut b, 600);
+    let c = b.protocol().counters();
+    assert_eq!(c.cmd_accepted, 2, "{c:?}");
+    assert_eq!(c.bad_crc, 1, "{c:?}");
+    assert_eq!(c.bad_counter, 2, "{c:?}");
+    assert!((b.measured_deg()[0] - 1.0).abs() < 0.02, "pitch {}", b.measured_deg()[0]);
+}
+
+#[test]
+fn unknown_ids_and_wrong_lengths_are_counted_and_ignored() {
+    let mut b = bench();
+    let mut fc = Fc::new();
+    b.on_frame(&rx(fc.command(0.5, 0.0)));
+    b.on_frame(&rx(Frame::new(CanId::Standard(0x555), &[1, 2, 3]).unwrap()));
+    b.on_frame(&rx(Frame::new(CanId::Extended(0x100), &[0; 8]).unwrap()));
+    let short_cmd = Frame::new(CanId::Standard(0x100), &fc.command(4.0, 0.0).data()[..5]).unwrap();
+    b.on_frame(&rx(short_cmd));
+    // A SYNC of the wrong length is not a SYNC.
+    assert_eq!(b.on_frame(&rx(Frame::new(CanId::Standard(0x080), &[]).unwrap())), FrameKind::Other);
+    assert_eq!(b.on_frame(&rx(Frame::new(CanId::Standard(0x080), &[7]).unwrap())), FrameKind::Sync);
+    let c = b.protocol().counters();
+    assert_eq!((c.unknown_id, c.bad_dlc, c.sync, c.cmd_accepted), (2, 2, 1, 1), "{c:?}");
+}
+
+#[test]
+fn commands_beyond_the_gimbal_range_are_clamped() {
+    let mut b = bench();
+    let mut fc = Fc::new();
+    b.on_frame(&rx(fc.command(7.9, -7.9)));
+    run_cycles(&mut b, 1500);
+    let limit = BenchConfig::embedded().unwrap().stand.gimbal_limit_deg;
+    assert!((b.measured_deg()[0] - limit).abs() < 0.05, "{}", b.measured_deg());
+    assert!((b.measured_deg()[1] + limit).abs() < 0.05, "{}", b.measured_deg());
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+    /// No sequence of frames can make the bench panic or produce a non-finite state.
+    #[test]
+    fn arbitrary_frames_never_break_the_bench(frames in proptest::collection::vec(
+        (any::<bool>(), 0u32..0x800, proptest::collection::vec(any::<u8>(), 0..=8)), 1..60)) {
+        let mut b = bench();
+        for (k, (extended, id, data)) in frames.iter().enumerate() {
+            let id = if *extended { CanId::Extended(*id) } else { CanId::Standard(*id as u16) };
+            let frame = Frame::new(id, data).unwrap();
+            b.on_frame(&rx(frame));
+            run_cycles(&mut b, 1 + (k as u64 % 3));
+        }
+        let q = b.measured_deg();
+        prop_assert!(q.iter().all(|v| v.is_finite()));
+        let limit = BenchConfig::embedded().unwrap().stand.gimbal_limit_deg;
+        prop_assert!(q.amax() < limit + 1.0, "{}", q);
+    }
+}
