@@ -64,7 +64,10 @@ impl E2eDef {
         let data = frame.data();
         let mut crc = Crc8J1850::new();
         crc.update(&self.data_id.to_le_bytes());
-        match (data.get(..self.crc_byte), data.get(self.crc_byte + 1..)) {
+        match (
+            data.get(..self.crc_byte),
+            data.get(self.crc_byte.saturating_add(1)..),
+        ) {
             (Some(before), Some(after)) => {
                 crc.update(before);
                 crc.update(after);

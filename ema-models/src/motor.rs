@@ -58,9 +58,8 @@ pub enum MotorModel {
 impl MotorModel {
     /// The model for a validated parameter record.
     pub fn from_params(params: &MotorParams) -> Self {
-        match params.level {
-            _ => MotorModel::TorqueSource(TorqueSourceMotor { rotor_inertia_kg_m2: params.rotor_inertia_kg_m2 }),
-        }
+        // Level 1 is the only one so far (validation refuses others).
+        MotorModel::TorqueSource(TorqueSourceMotor { rotor_inertia_kg_m2: params.rotor_inertia_kg_m2 })
     }
 }
 

@@ -40,9 +40,9 @@ pub enum PdeModel {
 impl PdeModel {
     /// The model for a validated parameter record.
     pub fn from_params(params: &PdeParams) -> Self {
-        match params.level {
-            _ => PdeModel::Ideal(IdealDrive),
-        }
+        // Level 1 is the only one so far (validation refuses others).
+        let _ = params;
+        PdeModel::Ideal(IdealDrive)
     }
 }
 

@@ -64,9 +64,8 @@ pub enum TransmissionModel {
 impl TransmissionModel {
     /// The model for a validated parameter record.
     pub fn from_params(params: &TransmissionParams) -> Self {
-        match params.level {
-            _ => TransmissionModel::Rigid(RigidScrew::new(params.lead_m)),
-        }
+        // Level 1 is the only one so far (validation refuses others).
+        TransmissionModel::Rigid(RigidScrew::new(params.lead_m))
     }
 }
 
@@ -100,7 +99,7 @@ mod tests {
         let screw = RigidScrew::new(0.005);
         let port = screw.load_port(2.0, 1.5e-4, StrokeState::default());
         assert!((port.force_n - 2.0 * 2.0 * std::f64::consts::PI / 0.005).abs() < 1e-9);
-        assert!((port.force_n - 2513.274_122_871_834_6).abs() < 1e-9);
+        assert!((port.force_n - 2_513.274_122_871_834_6).abs() < 1e-9);
         assert!((port.rigid_mass_kg - 1.5e-4 * (2.0 * std::f64::consts::PI / 0.005f64).powi(2)).abs() < 1e-9);
     }
 

@@ -20,8 +20,9 @@ use crate::timing::CycleTiming;
 /// Most signals one system can log per cycle.
 pub const MAX_SIGNALS: usize = 48;
 
-/// One record for the writer.
+/// One record for the writer. Fixed size on purpose (no boxing: the loop must not allocate).
 #[derive(Clone, Copy, Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum LogRecord {
     /// The system's signals at the end of a cycle.
     Signals {
@@ -197,4 +198,38 @@ pub fn tx_frame_json(database: &Database, cycle: u64, t_s: f64, frame: &Frame) -
         "signals": signals,
     })
     .to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use can_protocol::TVC_BENCH_DBC;
+
+    #[test]
+    fn the_writer_turns_records_into_the_three_files() {
+        let dir = std::env::temp_dir().join(format!("hil-core-log-{}", std::process::id()));
+        let database = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
+        let state = database.message("TVC_STATE").unwrap().clone();
+        let mut frame = state.new_frame();
+        state.signal("Pitch").unwrap().encode(frame.data_mut(), 1.234);
+        let layout = LogLayout { dir: dir.clone(), signal_names: vec!["a".into(), "b".into()], database, period_s: 0.001 };
+        let (mut producer, writer) = LogWriter::start(layout, 16).unwrap();
+        let mut values = [0.0; MAX_SIGNALS];
+        values[0] = 1.5;
+        values[1] = -2.0;
+        producer.push(LogRecord::Signals { cycle: 0, values, len: 2 });
+        producer.push(LogRecord::Tx { cycle: 0, frame });
+        producer.push(LogRecord::Timing(CycleTiming { cycle: 0, wake_latency_ns: Some(42), compute_ns: 7, overrun: false }));
+        drop(producer);
+        assert_eq!(writer.finish().unwrap(), 3);
+        let signals = std::fs::read_to_string(dir.join("signals.csv")).unwrap();
+        assert_eq!(signals, "cycle,t_s,a,b\n0,0.001,1.5,-2\n");
+        let timing = std::fs::read_to_string(dir.join("timing.csv")).unwrap();
+        assert_eq!(timing, "cycle,wake_latency_ns,compute_ns,overrun\n0,42,7,0\n");
+        let tx: serde_json::Value = serde_json::from_str(std::fs::read_to_string(dir.join("tx_frames.jsonl")).unwrap().trim()).unwrap();
+        assert_eq!(tx["name"], "TVC_STATE");
+        assert_eq!(tx["id"], 0x180);
+        assert!((tx["signals"]["Pitch"].as_f64().unwrap() - 1.234).abs() < 1e-9);
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }

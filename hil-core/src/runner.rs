@@ -309,3 +309,122 @@ impl<B: Bus> Runner<B> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bus::LoopbackBus;
+    use can_protocol::{CanId, Frame};
+
+    const SYNC_ID: CanId = CanId::Standard(0x80);
+
+    /// A toy system: counts frames, records which cycle saw which "command" value,
+    /// and echoes the cycle index.
+    #[derive(Default)]
+    struct Recorder {
+        command: u8,
+        seen: Vec<(u64, u8)>,
+        frames: u64,
+        sleep_in_update: Option<Duration>,
+    }
+
+    impl BenchSystem for Recorder {
+        fn on_frame(&mut self, rx: &RxFrame) -> FrameKind {
+            self.frames += 1;
+            if rx.frame.id() == SYNC_ID {
+                FrameKind::Sync
+            } else {
+                self.command = rx.frame.data().first().copied().unwrap_or(0);
+                FrameKind::Other
+            }
+        }
+        fn update(&mut self, cycle: u64) {
+            self.seen.push((cycle, self.command));
+            if let Some(d) = self.sleep_in_update {
+                std::thread::sleep(d);
+            }
+        }
+        fn write(&mut self, cycle: u64, tx: &mut TxQueue) {
+            tx.push(Frame::new(CanId::Standard(0x180), &[cycle as u8]).unwrap());
+        }
+        fn signal_names(&self) -> Vec<String> {
+            vec!["command".into()]
+        }
+        fn signals(&self, out: &mut [f64]) {
+            out[0] = f64::from(self.command);
+        }
+    }
+
+    fn sync() -> Frame {
+        Frame::new(SYNC_ID, &[0]).unwrap()
+    }
+
+    #[test]
+    fn stepped_clock_runs_one_cycle_per_sync_and_a_command_acts_in_its_cycle() {
+        let (sim, mut peer) = LoopbackBus::pair(64);
+        let stepped = ClockMode::Stepped { sync_timeout: Duration::from_millis(200) };
+        let mut runner = Runner::new(sim, stepped, Duration::from_millis(1), None);
+        // Cycle 0 with command 0, cycle 1 with command 7; then command 9 arrives after the
+        // last SYNC, so it must not reach any cycle.
+        peer.send(&sync()).unwrap();
+        peer.send(&Frame::new(CanId::Standard(0x100), &[7]).unwrap()).unwrap();
+        peer.send(&sync()).unwrap();
+        peer.send(&Frame::new(CanId::Standard(0x100), &[9]).unwrap()).unwrap();
+        let mut system = Recorder::default();
+        let report = runner.run(&mut system, RunLimits::default());
+        assert_eq!(report.stop_reason, StopReason::SyncTimeout);
+        assert_eq!(report.cycles, 2);
+        assert_eq!(system.seen, vec![(0, 0), (1, 7)]);
+        assert_eq!(report.bus.tx_frames, 2);
+        assert_eq!(report.timing.wake_latency_ns.count, 0);
+        let echoed: Vec<u8> = std::iter::from_fn(|| peer.try_recv().unwrap()).map(|rx| rx.frame.data()[0]).collect();
+        assert_eq!(echoed, vec![0, 1]);
+    }
+
+    #[test]
+    fn stepped_clock_stops_when_the_loopback_peer_is_gone() {
+        let (sim, peer) = LoopbackBus::pair(8);
+        drop(peer);
+        let stepped = ClockMode::Stepped { sync_timeout: Duration::from_secs(60) };
+        let mut runner = Runner::new(sim, stepped, Duration::from_millis(1), None);
+        let report = runner.run(&mut Recorder::default(), RunLimits::default());
+        assert_eq!(report.stop_reason, StopReason::PeerClosed);
+        assert_eq!(report.cycles, 0);
+    }
+
+    #[test]
+    fn realtime_clock_runs_the_requested_cycles_and_measures_them() {
+        let (sim, _peer) = LoopbackBus::pair(64);
+        let mut runner = Runner::new(sim, ClockMode::Realtime, Duration::from_millis(1), None);
+        let limits = RunLimits { max_cycles: Some(50), stop: None };
+        let mut system = Recorder::default();
+        let report = runner.run(&mut system, limits);
+        assert_eq!(report.stop_reason, StopReason::Duration);
+        assert_eq!(report.cycles, 50);
+        assert_eq!(report.timing.wake_latency_ns.count, 50);
+        assert_eq!(report.timing.compute_ns.count, 50);
+        assert_eq!(system.seen.len(), 50);
+    }
+
+    /// A cycle that sleeps 2.5 periods always ends after the next deadline: every cycle is
+    /// an overrun, and at least two deadlines are skipped after each.
+    #[test]
+    fn overruns_are_counted_and_missed_deadlines_skipped() {
+        let (sim, _peer) = LoopbackBus::pair(64);
+        let mut runner = Runner::new(sim, ClockMode::Realtime, Duration::from_millis(2), None);
+        let mut system = Recorder { sleep_in_update: Some(Duration::from_millis(5)), ..Recorder::default() };
+        let report = runner.run(&mut system, RunLimits { max_cycles: Some(5), stop: None });
+        assert_eq!(report.cycles, 5);
+        assert_eq!(report.timing.overruns, 5);
+        assert!(report.timing.skipped_cycles >= 10, "{:?}", report.timing);
+    }
+
+    #[test]
+    fn a_raised_stop_flag_ends_the_run() {
+        static STOP: AtomicBool = AtomicBool::new(true);
+        let (sim, _peer) = LoopbackBus::pair(8);
+        let mut runner = Runner::new(sim, ClockMode::Realtime, Duration::from_millis(1), None);
+        let report = runner.run(&mut Recorder::default(), RunLimits { max_cycles: None, stop: Some(&STOP) });
+        assert_eq!(report.stop_reason, StopReason::Signal);
+    }
+}

@@ -53,14 +53,14 @@ pub struct RunArgs {
     pub clock: Option<ClockKind>,
     /// Model time to run, s; 0 runs until stopped (Ctrl-C, or no SYNC for the
     /// sync timeout). Default: the config's loop.duration_s.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Write signals.csv, tx_frames.jsonl, timing.csv and summary.json here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Stepped clock: stop after this long without a SYNC frame, s (default: the
     /// config's loop.sync_timeout_s).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub sync_timeout: Option<f64>,
 }
 

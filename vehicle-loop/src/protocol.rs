@@ -223,11 +223,10 @@ impl BenchProtocol {
 
     /// Queue this cycle's telemetry: EMA statuses when due, then TVC_STATE (always last).
     pub fn telemetry(&mut self, cycle: u64, pitch_deg: f64, yaw_deg: f64, status: &[EmaStatus; 2], out: &mut impl FnMut(Frame)) {
-        if cycle % self.status_every_cycles == 0 {
-            for k in 0..2 {
+        if cycle.is_multiple_of(self.status_every_cycles) {
+            for (k, s) in status.iter().enumerate() {
                 let m = &self.db.messages[self.status[k]];
                 let mut frame = m.new_frame();
-                let s = &status[k];
                 let values = [s.stroke_mm, s.stroke_rate_mm_s, s.motor_speed_rad_s, s.motor_torque_n_m, s.force_n];
                 for (j, value) in values.iter().enumerate() {
                     if m.signals[self.status_signals[k][j]].encode(frame.data_mut(), *value) {
@@ -238,7 +237,7 @@ impl BenchProtocol {
                 out(frame);
             }
         }
-        if cycle % self.state_every_cycles == 0 {
+        if cycle.is_multiple_of(self.state_every_cycles) {
             let m = &self.db.messages[self.state];
             let mut frame = m.new_frame();
             let data = frame.data_mut();

@@ -248,13 +248,12 @@ impl TestStand {
 
     /// Advance by `dt` with stroke commands `stroke_cmd_m`.
     pub fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64) {
-        let mut ports = [LoadPort::default(); 2];
-        for k in 0..2 {
-            ports[k] = self.emas[k].drive(stroke_cmd_m[k], self.stroke_state(k), dt);
-        }
+        let load = [self.stroke_state(0), self.stroke_state(1)];
+        let ports = [self.emas[0].drive(stroke_cmd_m[0], load[0], dt), self.emas[1].drive(stroke_cmd_m[1], load[1], dt)];
         let stroke_accel = self.integrate(&ports, dt);
-        for k in 0..2 {
-            self.emas[k].complete(stroke_accel[k], self.stroke_state(k), dt);
+        let load_after = [self.stroke_state(0), self.stroke_state(1)];
+        for ((ema, accel), after) in self.emas.iter_mut().zip(stroke_accel).zip(load_after) {
+            ema.complete(accel, after, dt);
         }
     }
 
@@ -267,10 +266,10 @@ impl TestStand {
         let gyro = self.inertia * angular_jacobian_dot_qdot(self.q, self.qd) + w.cross(&(self.inertia * w));
         let mut mass = jw.transpose() * self.inertia * jw;
         let mut force = jw.transpose() * (gravity_torque - gyro);
-        for k in 0..2 {
-            let a = self.kin[k].jacobian;
-            mass += a.transpose() * a * ports[k].rigid_mass_kg;
-            force += a.transpose() * (ports[k].force_n - ports[k].rigid_mass_kg * self.kin[k].velocity_term);
+        for (kin, port) in self.kin.iter().zip(ports) {
+            let a = kin.jacobian;
+            mass += a.transpose() * a * port.rigid_mass_kg;
+            force += a.transpose() * (port.force_n - port.rigid_mass_kg * kin.velocity_term);
         }
         // The mass matrix is symmetric positive definite; a 2×2 inverse cannot fail for it.
         let qdd = mass.try_inverse().map_or(Vector2::zeros(), |inv| inv * force);

@@ -142,18 +142,8 @@ fn convert_message(dbc: &Dbc, message: &can_dbc::Message) -> Result<MessageDef, 
     let name = message.name.as_str();
     let id = convert_id(message.id);
     check_id(id).map_err(|e| invalid(name, e.to_string()))?;
-    let len = usize::try_from(message.size)
-        .ok()
-        .filter(|&len| len <= MAX_DATA_LEN)
-        .ok_or_else(|| {
-            invalid(
-                name,
-                format!(
-                    "length {} is longer than {MAX_DATA_LEN} bytes",
-                    message.size
-                ),
-            )
-        })?;
+    // A length beyond usize is certainly too long; check_len says so.
+    let len = usize::try_from(message.size).unwrap_or(usize::MAX);
     check_len(len).map_err(|e| invalid(name, e.to_string()))?;
     let cycle_time_ms = cycle_time_ms(dbc, message.id).map_err(|reason| invalid(name, reason))?;
     let signals = message

@@ -1,0 +1,67 @@
+//! The `tvc-hil` binary as a user meets it: the embedded default, bad input, and
+//! the realtime run's timing report. No CAN needed (loopback bus).
+
+use std::process::Command;
+
+fn tvc_hil() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tvc-hil"))
+}
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let out = tvc_hil().args(args).output().expect("the binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn a_malformed_config_names_file_key_and_reason() {
+    let dir = std::env::temp_dir().join(format!("tvc-hil-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("broken.toml");
+    let text = vehicle_loop::config::DEFAULT_CONFIG_TOML.replacen("substeps = 10", "substeps = -3", 1);
+    std::fs::write(&path, text).unwrap();
+    let (code, _, err) = run(&["run", "--config", path.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("broken.toml") && err.contains("loop.substeps") && err.contains("invalid value"), "{err}");
+    let (code, _, err) = run(&["run", "--config", dir.join("missing.toml").to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(err.contains("missing.toml") && err.contains("cannot read"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_missing_interface_says_how_to_create_it() {
+    let (code, _, err) = run(&["run", "--bus", "nosuchcan0", "--duration", "0.01"]);
+    assert_eq!(code, 2, "{err}");
+    // Without kernel CAN support the message points at the VM runner; with it, at vcan-up.sh.
+    assert!(err.contains("nosuchcan0") && err.contains("vcan-setup"), "{err}");
+}
+
+#[test]
+fn bad_command_line_values_are_refused() {
+    let (code, _, err) = run(&["run", "--duration", "-1"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--duration"), "{err}");
+    let (code, _, err) = run(&["run", "--clock", "sometimes"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("sometimes"), "{err}");
+}
+
+/// The acceptance run of the loop: 10 s in real time on the loopback bus prints
+/// its wake-up latency figures and the overrun count. What the figures are depends
+/// on the machine; that they are reported, consistent and complete does not.
+#[test]
+fn a_ten_second_realtime_run_prints_its_timing() {
+    let (code, out, err) = run(&["run", "--clock", "realtime", "--duration", "10"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("run: 10000 cycles"), "{out}");
+    let line = out.lines().find(|l| l.starts_with("timing: wake-up latency min/avg/p99/max = ")).expect(&out);
+    let figures: Vec<f64> = line.rsplit("= ").next().unwrap().trim_end_matches(" us").split('/').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(figures.len(), 4, "{line}");
+    assert!(figures[0] <= figures[1] && figures[1] <= figures[3] && figures[2] <= figures[3], "{line}");
+    assert!(out.contains("overruns "), "{out}");
+    assert!(out.contains("0 bad CRC") && out.contains("0 E2E errors"), "{out}");
+}
