@@ -146,7 +146,7 @@ mod tests {
                 speed_limit_rad_s: 600.0,
                 torque_limit_n_m: 15.0,
             },
-            pde: PdeParams { level: 1 },
+            pde: PdeParams { level: 1, current_loop_natural_frequency_rad_s: None, current_loop_damping_ratio: None },
             motor: MotorParams { level: 1, rotor_inertia_kg_m2: 1.5e-4 },
             transmission: TransmissionParams { level: 1, lead_m: 0.005 },
         }

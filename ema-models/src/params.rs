@@ -74,18 +74,38 @@ impl ControllerParams {
 }
 
 /// Power drive electronics. Level 1: the torque demand passes straight to the motor.
+/// Level 2: second-order torque dynamics set by the current loop's natural frequency
+/// and damping.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PdeParams {
     /// Fidelity level (paper section 5.3).
     pub level: u8,
+    /// Level 2: natural frequency of the closed current (torque) loop, rad/s.
+    #[serde(default)]
+    pub current_loop_natural_frequency_rad_s: Option<f64>,
+    /// Level 2: damping ratio of the closed current loop.
+    #[serde(default)]
+    pub current_loop_damping_ratio: Option<f64>,
 }
 
 impl PdeParams {
     /// Check values.
     pub fn validate(&self) -> Result<(), ParamError> {
-        only_level("level", self.level, &[1])
+        only_level("level", self.level, &[1, 2])?;
+        if self.level == 2 {
+            let w = required("current_loop_natural_frequency_rad_s", self.current_loop_natural_frequency_rad_s, 2)?;
+            positive("current_loop_natural_frequency_rad_s", w)?;
+            let z = required("current_loop_damping_ratio", self.current_loop_damping_ratio, 2)?;
+            positive("current_loop_damping_ratio", z)?;
+        }
+        Ok(())
     }
+}
+
+/// A parameter that a level needs.
+pub(crate) fn required(field: &str, value: Option<f64>, level: u8) -> Result<f64, ParamError> {
+    value.ok_or_else(|| ParamError::new(field, format!("is required by level {level}")))
 }
 
 /// Electric motor. Level 1: the demanded torque acts on the rotor inertia.

@@ -98,6 +98,22 @@ pub struct StandConfig {
     pub gimbal_limit_deg: f64,
     /// The nozzle.
     pub nozzle: NozzleConfig,
+    /// The gimbal's hard stops.
+    pub hard_stop: HardStopConfig,
+}
+
+/// `[stand.hard_stop]`: the engine bay's mechanical stops on each gimbal axis, one-sided
+/// spring-dampers that push back beyond the stop angle and never pull (like Modelica's
+/// ElastoGap).
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HardStopConfig {
+    /// Stop angle on each side of each axis, deg.
+    pub angle_deg: f64,
+    /// Contact stiffness, N·m/rad.
+    pub stiffness_n_m_per_rad: f64,
+    /// Contact damping, N·m·s/rad.
+    pub damping_n_m_s_per_rad: f64,
 }
 
 /// `[[actuator]]`: one EMA, its attach points and its component models.
@@ -221,6 +237,12 @@ impl BenchConfig {
         if s.gimbal_limit_deg >= 30.0 {
             return Err(ParamError::new("stand.gimbal_limit_deg", "must be below 30 deg (the Cardan model's range of validity here)"));
         }
+        positive("stand.hard_stop.angle_deg", s.hard_stop.angle_deg)?;
+        if s.hard_stop.angle_deg < s.gimbal_limit_deg {
+            return Err(ParamError::new("stand.hard_stop.angle_deg", "must not be inside the commanded gimbal range (stand.gimbal_limit_deg)"));
+        }
+        positive("stand.hard_stop.stiffness_n_m_per_rad", s.hard_stop.stiffness_n_m_per_rad)?;
+        non_negative("stand.hard_stop.damping_n_m_s_per_rad", s.hard_stop.damping_n_m_s_per_rad)?;
         positive("stand.nozzle.mass_kg", s.nozzle.mass_kg)?;
         non_negative("stand.nozzle.com_offset_m", s.nozzle.com_offset_m)?;
         for (i, inertia) in s.nozzle.inertia_about_gimbal_kg_m2.iter().enumerate() {

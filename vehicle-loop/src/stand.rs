@@ -22,7 +22,23 @@
 use ema_models::{Ema, EmaOutputs, LoadPort, StrokeState};
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, RowVector2, Vector2, Vector3};
 
-use crate::config::{ActuatorConfig, StandConfig};
+use crate::config::{ActuatorConfig, HardStopConfig, StandConfig};
+
+/// A one-sided contact at ±`angle_rad`: beyond the stop a spring-damper pushes back;
+/// the damping part is limited by the spring part so the contact never pulls
+/// (Modelica `ElastoGap`). Returns the generalized torque, N·m.
+pub fn hard_stop_torque(stop: &HardStopConfig, angle_rad: f64, rate_rad_s: f64) -> f64 {
+    let limit = stop.angle_deg.to_radians();
+    let penetration = angle_rad.abs() - limit;
+    if penetration <= 0.0 {
+        return 0.0;
+    }
+    let spring = stop.stiffness_n_m_per_rad * penetration;
+    // Along the outward direction: the spring pushes inward, the damper opposes outward motion.
+    let outward_rate = rate_rad_s * angle_rad.signum();
+    let damper = (stop.damping_n_m_s_per_rad * outward_rate).clamp(-spring, spring);
+    -(spring + damper) * angle_rad.signum()
+}
 
 /// Attach-point geometry of one actuator.
 #[derive(Clone, Copy, Debug)]
@@ -134,6 +150,7 @@ pub struct TestStand {
     mass_kg: f64,
     com_body_m: Vector3<f64>,
     gravity_m_s2: Vector3<f64>,
+    hard_stop: HardStopConfig,
     q: Vector2<f64>,
     qd: Vector2<f64>,
     kin: [StrokeKinematics; 2],
@@ -175,6 +192,7 @@ impl TestStand {
             mass_kg: stand.nozzle.mass_kg,
             com_body_m: Vector3::new(stand.nozzle.com_offset_m, 0.0, 0.0),
             gravity_m_s2: Vector3::from(stand.gravity_m_s2),
+            hard_stop: stand.hard_stop.clone(),
             q: zero,
             qd: zero,
             kin: [stroke_kinematics(&geometry[0], zero, zero), stroke_kinematics(&geometry[1], zero, zero)],
@@ -234,7 +252,7 @@ impl TestStand {
     }
 
     /// Mechanical energy: kinetic (nozzle and the rotors rigidly tied to it) plus
-    /// gravitational potential, J.
+    /// gravitational potential (the hard stops' elastic energy is not included), J.
     pub fn mechanical_energy_j(&self) -> f64 {
         let w = angular_jacobian(self.q) * self.qd;
         let mut energy = 0.5 * w.dot(&(self.inertia * w));
@@ -265,7 +283,11 @@ impl TestStand {
         let gravity_torque = self.com_body_m.cross(&(r.transpose() * (self.gravity_m_s2 * self.mass_kg)));
         let gyro = self.inertia * angular_jacobian_dot_qdot(self.q, self.qd) + w.cross(&(self.inertia * w));
         let mut mass = jw.transpose() * self.inertia * jw;
-        let mut force = jw.transpose() * (gravity_torque - gyro);
+        let stops = Vector2::new(
+            hard_stop_torque(&self.hard_stop, self.q[0], self.qd[0]),
+            hard_stop_torque(&self.hard_stop, self.q[1], self.qd[1]),
+        );
+        let mut force = jw.transpose() * (gravity_torque - gyro) + stops;
         for (kin, port) in self.kin.iter().zip(ports) {
             let a = kin.jacobian;
             mass += a.transpose() * a * port.rigid_mass_kg;
@@ -401,5 +423,64 @@ mod tests {
         }
         let e1 = stand.mechanical_energy_j();
         assert!((e1 / e0 - 1.0).abs() < 1e-4, "{e0} -> {e1}");
+    }
+}
+
+#[cfg(test)]
+mod hard_stop_tests {
+    use super::*;
+    use crate::config::BenchConfig;
+
+    fn stop(damping: f64) -> HardStopConfig {
+        HardStopConfig { angle_deg: 7.0, stiffness_n_m_per_rad: 2.0e6, damping_n_m_s_per_rad: damping }
+    }
+
+    #[test]
+    fn the_stop_pushes_back_only_beyond_its_angle_and_never_pulls() {
+        let s = stop(5.0e4);
+        let at = 7.0f64.to_radians();
+        assert_eq!(hard_stop_torque(&s, at - 1e-6, 10.0), 0.0);
+        // Pressed in, at rest: the spring alone.
+        let t = hard_stop_torque(&s, at + 1e-3, 0.0);
+        assert!((t + 2.0e6 * 1e-3).abs() < 1e-6, "{t}");
+        // Leaving fast: the damper would pull; it is limited to cancel the spring, not more.
+        assert_eq!(hard_stop_torque(&s, at + 1e-3, -100.0), 0.0);
+        // Mirror image on the negative side.
+        assert!((hard_stop_torque(&s, -(at + 1e-3), 0.0) - 2.0e6 * 1e-3).abs() < 1e-6);
+    }
+
+    /// An undamped stop is elastic: the nozzle comes back at the speed it hit with, and
+    /// penetrates v·√(J/k) (J the inertia about the pitch axis with the rotor reflected
+    /// through the lever arm at the stop angle).
+    #[test]
+    fn an_undamped_impact_is_elastic_with_the_closed_form_penetration() {
+        let mut c = BenchConfig::embedded().unwrap();
+        c.stand.gravity_m_s2 = [0.0; 3];
+        c.stand.hard_stop = stop(0.0);
+        let mut stand = TestStand::new(&c.stand, &c.actuator).unwrap();
+        let rigid = stand.emas()[0].rotor_inertia_kg_m2() * stand.emas()[0].ratio_rad_per_m().powi(2);
+        let ports = [LoadPort { force_n: 0.0, rigid_mass_kg: rigid }; 2];
+        let v0 = 0.5;
+        stand.q = Vector2::new(6.9f64.to_radians(), 0.0);
+        stand.qd = Vector2::new(v0, 0.0);
+        stand.update_kinematics();
+        let mut deepest = 0.0f64;
+        for _ in 0..20_000 {
+            stand.integrate(&ports, 1e-5);
+            deepest = deepest.max(stand.q[0] - 7.0f64.to_radians());
+            if stand.q[0] < 6.9f64.to_radians() {
+                break;
+            }
+        }
+        // EMA1's lever arm at the stop, by hand: P = (0.25c + 0.45s, 0, 0.45c − 0.25s),
+        // A = (−0.35, 0, 0.45), lever = u·∂P/∂θ (EMA2's share is ~1e-3 of it: left out).
+        let (s7, c7) = 7.0f64.to_radians().sin_cos();
+        let d = [0.25 * c7 + 0.45 * s7 + 0.35, 0.45 * c7 - 0.25 * s7 - 0.45];
+        let dp = [0.45 * c7 - 0.25 * s7, -0.45 * s7 - 0.25 * c7];
+        let lever = (d[0] * dp[0] + d[1] * dp[1]) / (d[0] * d[0] + d[1] * d[1]).sqrt();
+        let j = 30.0 + rigid * lever * lever;
+        let expected = v0 * (j / 2.0e6).sqrt();
+        assert!((deepest / expected - 1.0).abs() < 0.02, "{deepest} vs {expected}");
+        assert!((stand.qd[0] + v0).abs() < 0.01 * v0, "rebound {}", stand.qd[0]);
     }
 }
