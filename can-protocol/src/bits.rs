@@ -226,10 +226,7 @@ mod tests {
                     .map(|&p| (p / 8) * 8 + 7 - p % 8)
                     .max()
                     .map(|m| m as u64 + 1);
-                assert_eq!(
-                    Some(end_bit(ByteOrder::Motorola, start.into(), size.into())),
-                    lin_end
-                );
+                assert_eq!(Some(end_bit(ByteOrder::Motorola, start.into(), size.into())), lin_end);
             }
         }
     }

@@ -206,8 +206,7 @@ impl MessageDef {
 
     /// True for the E2E counter and CRC signals, which [`E2eSender::seal`](crate::E2eSender::seal) owns.
     fn is_e2e_signal(&self, index: usize) -> bool {
-        self.e2e
-            .is_some_and(|e2e| index == e2e.counter_signal || index == e2e.crc_signal)
+        self.e2e.is_some_and(|e2e| index == e2e.counter_signal || index == e2e.crc_signal)
     }
 }
 
@@ -249,10 +248,7 @@ impl Database {
     }
     /// Read and parse a DBC file.
     pub fn from_file(path: &Path) -> Result<Database, DbcLoadError> {
-        let bytes = std::fs::read(path).map_err(|source| DbcLoadError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let bytes = std::fs::read(path).map_err(|source| DbcLoadError::Io { path: path.to_path_buf(), source })?;
         Self::from_dbc_str(&load::decode_text(&bytes)?)
     }
     /// Index of a message by name.
@@ -336,10 +332,7 @@ mod tests {
     fn float_noise_at_a_limit_is_not_clamping() {
         // 32.767 / 0.001 = 32767.000000000004 in f64, which is still the raw maximum.
         let db = bench();
-        let pitch = db
-            .message("TVC_STATE")
-            .and_then(|m| m.signal("Pitch"))
-            .expect("Pitch");
+        let pitch = db.message("TVC_STATE").and_then(|m| m.signal("Pitch")).expect("Pitch");
         let mut d = [0u8; 8];
         assert!(!pitch.encode(&mut d, 32.767));
         assert_eq!(pitch.decode_raw(&d), 0x7FFF);
@@ -349,20 +342,9 @@ mod tests {
 
     #[test]
     fn rounds_to_nearest_step() {
-        let s = scaled(
-            signal(0, 12, ByteOrder::Intel, false),
-            0.5,
-            -100.0,
-            0.0,
-            0.0,
-        );
+        let s = scaled(signal(0, 12, ByteOrder::Intel, false), 0.5, -100.0, 0.0, 0.0);
         let mut d = [0u8; 2];
-        for (value, expected) in [
-            (-99.74, -99.5),
-            (-99.76, -100.0),
-            (10.3, 10.5),
-            (10.2, 10.0),
-        ] {
+        for (value, expected) in [(-99.74, -99.5), (-99.76, -100.0), (10.3, 10.5), (10.2, 10.0)] {
             assert!(!s.encode(&mut d, value));
             assert_eq!(s.decode(&d), expected, "{value}");
             assert_eq!(s.quantize(value), expected, "{value}");
@@ -371,13 +353,7 @@ mod tests {
 
     #[test]
     fn nan_writes_raw_zero_and_counts_as_clamped() {
-        let s = scaled(
-            signal(4, 8, ByteOrder::Motorola, true),
-            2.0,
-            7.0,
-            -10.0,
-            10.0,
-        );
+        let s = scaled(signal(4, 8, ByteOrder::Motorola, true), 2.0, 7.0, -10.0, 10.0);
         let mut d = [0xFFu8; 2];
         assert!(s.encode(&mut d, f64::NAN));
         assert_eq!(s.decode_raw(&d), 0);

@@ -64,10 +64,7 @@ impl E2eDef {
         let data = frame.data();
         let mut crc = Crc8J1850::new();
         crc.update(&self.data_id.to_le_bytes());
-        match (
-            data.get(..self.crc_byte),
-            data.get(self.crc_byte.saturating_add(1)..),
-        ) {
+        match (data.get(..self.crc_byte), data.get(self.crc_byte.saturating_add(1)..)) {
             (Some(before), Some(after)) => {
                 crc.update(before);
                 crc.update(after);
@@ -81,10 +78,7 @@ impl E2eDef {
     /// The counter and CRC signal definitions, or None when the indices do not
     /// fit `message` (only possible with a hand-built definition).
     fn signals<'m>(&self, message: &'m MessageDef) -> Option<(&'m SignalDef, &'m SignalDef)> {
-        Some((
-            message.signals.get(self.counter_signal)?,
-            message.signals.get(self.crc_signal)?,
-        ))
+        Some((message.signals.get(self.counter_signal)?, message.signals.get(self.crc_signal)?))
     }
 
     /// Counter values, never 0 (a hand-built definition with modulus 0 counts as 1).
@@ -103,10 +97,7 @@ pub struct E2eReceiver {
 impl E2eReceiver {
     /// A receiver that accepts counter steps of 1..=`max_delta` (at least 1).
     pub fn new(max_delta: u16) -> Self {
-        Self {
-            last_counter: None,
-            max_delta: max_delta.max(1),
-        }
+        Self { last_counter: None, max_delta: max_delta.max(1) }
     }
     /// Forget the last counter (the next frame is accepted with any counter).
     pub fn reset(&mut self) {
@@ -151,10 +142,7 @@ impl E2eReceiver {
         if delta <= self.max_delta {
             Ok(())
         } else {
-            Err(E2eError::CounterJump {
-                delta,
-                max_delta: self.max_delta,
-            })
+            Err(E2eError::CounterJump { delta, max_delta: self.max_delta })
         }
     }
 }
@@ -214,9 +202,7 @@ mod tests {
 
     /// A TVC_CMD frame carrying `counter`, with a correct CRC.
     fn with_counter(message: &MessageDef, counter: u16) -> Frame {
-        let mut sender = E2eSender {
-            next_counter: counter,
-        };
+        let mut sender = E2eSender { next_counter: counter };
         sealed(message, &mut sender, 1.0)
     }
 
@@ -233,10 +219,7 @@ mod tests {
         let e2e = cmd(&db).e2e.expect("protected");
         assert_eq!(e2e.compute_crc(&frame), 0x84);
         // The CRC covers the data ID: the same payload under another ID differs.
-        let other = E2eDef {
-            data_id: 0x0001,
-            ..e2e
-        };
+        let other = E2eDef { data_id: 0x0001, ..e2e };
         assert_ne!(other.compute_crc(&frame), 0x84);
     }
 
@@ -249,13 +232,10 @@ mod tests {
             let mut receiver = E2eReceiver::new(2);
             for i in 0..100u16 {
                 let mut frame = m.new_frame();
-                let values: Vec<f64> = (0..m.signals.len())
-                    .map(|k| f64::from(i) * 0.01 + k as f64)
-                    .collect();
+                let values: Vec<f64> = (0..m.signals.len()).map(|k| f64::from(i) * 0.01 + k as f64).collect();
                 m.encode(&values, &mut frame);
                 sender.seal(m, &mut frame);
-                let counter =
-                    m.signals[m.e2e.expect("protected").counter_signal].decode_raw(frame.data());
+                let counter = m.signals[m.e2e.expect("protected").counter_signal].decode_raw(frame.data());
                 assert_eq!(counter, u64::from(i % 16), "{name}");
                 assert_eq!(receiver.check(m, &frame), Ok(()), "{name} frame {i}");
             }
@@ -274,11 +254,7 @@ mod tests {
             bad.data_mut()[bit / 8] ^= 1 << (bit % 8);
             let found = bad.data()[7];
             let expected = m.e2e.expect("protected").compute_crc(&bad);
-            assert_eq!(
-                receiver.check(m, &bad),
-                Err(E2eError::BadCrc { expected, found }),
-                "bit {bit}"
-            );
+            assert_eq!(receiver.check(m, &bad), Err(E2eError::BadCrc { expected, found }), "bit {bit}");
         }
         // The bad frames did not move the counter: 6 is still one step on from 5.
         assert_eq!(receiver.check(m, &good), Ok(()));
@@ -290,15 +266,9 @@ mod tests {
         let m = cmd(&db);
         let mut receiver = E2eReceiver::new(2);
         assert_eq!(receiver.check(m, &with_counter(m, 7)), Ok(()));
-        assert_eq!(
-            receiver.check(m, &with_counter(m, 7)),
-            Err(E2eError::RepeatedCounter(7))
-        );
+        assert_eq!(receiver.check(m, &with_counter(m, 7)), Err(E2eError::RepeatedCounter(7)));
         assert_eq!(receiver.last_counter, Some(7));
-        assert_eq!(
-            receiver.check(m, &with_counter(m, 7)),
-            Err(E2eError::RepeatedCounter(7))
-        );
+        assert_eq!(receiver.check(m, &with_counter(m, 7)), Err(E2eError::RepeatedCounter(7)));
         assert_eq!(receiver.check(m, &with_counter(m, 8)), Ok(()));
     }
 
@@ -308,31 +278,11 @@ mod tests {
         let m = cmd(&db);
         let mut receiver = E2eReceiver::new(2);
         assert_eq!(receiver.check(m, &with_counter(m, 1)), Ok(()));
-        assert_eq!(
-            receiver.check(m, &with_counter(m, 3)),
-            Ok(()),
-            "delta 2 allowed"
-        );
-        assert_eq!(
-            receiver.check(m, &with_counter(m, 6)),
-            Err(E2eError::CounterJump {
-                delta: 3,
-                max_delta: 2
-            })
-        );
-        assert_eq!(
-            receiver.check(m, &with_counter(m, 7)),
-            Ok(()),
-            "resynchronised on 6"
-        );
+        assert_eq!(receiver.check(m, &with_counter(m, 3)), Ok(()), "delta 2 allowed");
+        assert_eq!(receiver.check(m, &with_counter(m, 6)), Err(E2eError::CounterJump { delta: 3, max_delta: 2 }));
+        assert_eq!(receiver.check(m, &with_counter(m, 7)), Ok(()), "resynchronised on 6");
         // Going backwards is a jump of almost the whole range.
-        assert_eq!(
-            receiver.check(m, &with_counter(m, 5)),
-            Err(E2eError::CounterJump {
-                delta: 14,
-                max_delta: 2
-            })
-        );
+        assert_eq!(receiver.check(m, &with_counter(m, 5)), Err(E2eError::CounterJump { delta: 14, max_delta: 2 }));
         assert_eq!(receiver.check(m, &with_counter(m, 6)), Ok(()));
     }
 
@@ -345,18 +295,8 @@ mod tests {
         assert_eq!(receiver.check(m, &with_counter(m, 0)), Ok(()));
         let mut receiver = E2eReceiver::new(2);
         assert_eq!(receiver.check(m, &with_counter(m, 14)), Ok(()));
-        assert_eq!(
-            receiver.check(m, &with_counter(m, 0)),
-            Ok(()),
-            "14 -> 0 is delta 2"
-        );
-        assert_eq!(
-            receiver.check(m, &with_counter(m, 3)),
-            Err(E2eError::CounterJump {
-                delta: 3,
-                max_delta: 2
-            })
-        );
+        assert_eq!(receiver.check(m, &with_counter(m, 0)), Ok(()), "14 -> 0 is delta 2");
+        assert_eq!(receiver.check(m, &with_counter(m, 3)), Err(E2eError::CounterJump { delta: 3, max_delta: 2 }));
         // The sender wraps too.
         let mut sender = E2eSender { next_counter: 15 };
         sealed(m, &mut sender, 0.0);
@@ -370,11 +310,7 @@ mod tests {
         let mut receiver = E2eReceiver::new(2);
         assert_eq!(receiver.check(m, &with_counter(m, 11)), Ok(()));
         receiver.reset();
-        assert_eq!(
-            receiver.check(m, &with_counter(m, 11)),
-            Ok(()),
-            "not a repeat after reset"
-        );
+        assert_eq!(receiver.check(m, &with_counter(m, 11)), Ok(()), "not a repeat after reset");
         receiver.reset();
         assert_eq!(receiver.check(m, &with_counter(m, 2)), Ok(()));
     }
@@ -386,21 +322,12 @@ mod tests {
         let mut zero = E2eReceiver::new(0);
         assert_eq!(zero.check(m, &with_counter(m, 0)), Ok(()));
         assert_eq!(zero.check(m, &with_counter(m, 1)), Ok(()));
-        assert_eq!(
-            zero.check(m, &with_counter(m, 3)),
-            Err(E2eError::CounterJump {
-                delta: 2,
-                max_delta: 1
-            })
-        );
+        assert_eq!(zero.check(m, &with_counter(m, 3)), Err(E2eError::CounterJump { delta: 2, max_delta: 1 }));
         // A limit beyond the counter range accepts every step but a repeat.
         let mut wide = E2eReceiver::new(100);
         assert_eq!(wide.check(m, &with_counter(m, 0)), Ok(()));
         assert_eq!(wide.check(m, &with_counter(m, 15)), Ok(()));
-        assert_eq!(
-            wide.check(m, &with_counter(m, 15)),
-            Err(E2eError::RepeatedCounter(15))
-        );
+        assert_eq!(wide.check(m, &with_counter(m, 15)), Err(E2eError::RepeatedCounter(15)));
     }
 
     #[test]
@@ -452,23 +379,12 @@ mod tests {
     #[test]
     fn error_messages() {
         assert_eq!(
-            E2eError::BadCrc {
-                expected: 0x4B,
-                found: 0x04
-            }
-            .to_string(),
+            E2eError::BadCrc { expected: 0x4B, found: 0x04 }.to_string(),
             "bad CRC: frame carries 0x04, contents give 0x4b"
         );
+        assert_eq!(E2eError::RepeatedCounter(3).to_string(), "repeated alive counter 3");
         assert_eq!(
-            E2eError::RepeatedCounter(3).to_string(),
-            "repeated alive counter 3"
-        );
-        assert_eq!(
-            E2eError::CounterJump {
-                delta: 5,
-                max_delta: 2
-            }
-            .to_string(),
+            E2eError::CounterJump { delta: 5, max_delta: 2 }.to_string(),
             "alive counter jumped by 5 (at most 2 allowed)"
         );
     }

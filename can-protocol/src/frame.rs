@@ -139,10 +139,7 @@ mod tests {
             assert_eq!(frame.is_fd(), len > 8);
         }
         for len in [9, 10, 11, 13, 15, 17, 25, 33, 47, 49, 63] {
-            assert_eq!(
-                Frame::zeroed(id, len),
-                Err(FrameError::InvalidFdLength(len))
-            );
+            assert_eq!(Frame::zeroed(id, len), Err(FrameError::InvalidFdLength(len)));
         }
         assert_eq!(Frame::zeroed(id, 65), Err(FrameError::TooLong(65)));
         assert_eq!(Frame::new(id, &[0; 100]), Err(FrameError::TooLong(100)));
@@ -151,15 +148,9 @@ mod tests {
     #[test]
     fn identifier_ranges() {
         assert!(Frame::zeroed(CanId::Standard(0x7FF), 8).is_ok());
-        assert_eq!(
-            Frame::zeroed(CanId::Standard(0x800), 8),
-            Err(FrameError::IdOutOfRange(0x800))
-        );
+        assert_eq!(Frame::zeroed(CanId::Standard(0x800), 8), Err(FrameError::IdOutOfRange(0x800)));
         assert!(Frame::zeroed(CanId::Extended(0x1FFF_FFFF), 8).is_ok());
-        assert_eq!(
-            Frame::zeroed(CanId::Extended(0x2000_0000), 8),
-            Err(FrameError::IdOutOfRange(0x2000_0000))
-        );
+        assert_eq!(Frame::zeroed(CanId::Extended(0x2000_0000), 8), Err(FrameError::IdOutOfRange(0x2000_0000)));
         assert_eq!(CanId::Extended(0x18FF_1234).raw(), 0x18FF_1234);
         assert_eq!(CanId::Standard(0x100).raw(), 0x100);
     }

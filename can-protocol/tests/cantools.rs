@@ -60,16 +60,11 @@ fn bench_db() -> Database {
 
 /// The message `name` from whichever database has it.
 fn message<'d>(codec: &'d Database, bench: &'d Database, name: &str) -> &'d MessageDef {
-    codec
-        .message(name)
-        .or_else(|| bench.message(name))
-        .unwrap_or_else(|| panic!("no message {name}"))
+    codec.message(name).or_else(|| bench.message(name)).unwrap_or_else(|| panic!("no message {name}"))
 }
 
 fn signal<'m>(message: &'m MessageDef, name: &str) -> &'m SignalDef {
-    message
-        .signal(name)
-        .unwrap_or_else(|| panic!("no signal {name} in {}", message.name))
+    message.signal(name).unwrap_or_else(|| panic!("no signal {name} in {}", message.name))
 }
 
 fn close(a: f64, b: f64) -> bool {
@@ -78,11 +73,7 @@ fn close(a: f64, b: f64) -> bool {
 
 /// A raw value as the bits it occupies (two's complement for negative values).
 fn raw_bits(raw: i128, size: u8) -> u64 {
-    let mask = if size >= 64 {
-        u64::MAX
-    } else {
-        (1u64 << size) - 1
-    };
+    let mask = if size >= 64 { u64::MAX } else { (1u64 << size) - 1 };
     (raw as u64) & mask
 }
 
@@ -105,16 +96,8 @@ fn message_encode_matches_cantools_outside_e2e_signals() {
     let (codec, bench) = (codec_db(), bench_db());
     for v in vectors::ENCODE {
         let m = message(&codec, &bench, v.message);
-        let values: Vec<f64> = m
-            .signals
-            .iter()
-            .map(|s| {
-                v.values
-                    .iter()
-                    .find(|(n, _)| *n == s.name)
-                    .map_or(0.0, |p| p.1)
-            })
-            .collect();
+        let values: Vec<f64> =
+            m.signals.iter().map(|s| v.values.iter().find(|(n, _)| *n == s.name).map_or(0.0, |p| p.1)).collect();
         let mut frame = m.new_frame();
         assert_eq!(m.encode(&values, &mut frame), 0);
         // MessageDef::encode leaves the E2E counter and CRC alone (zero here).
@@ -136,18 +119,10 @@ fn decode_and_quantize_match_cantools() {
         for &(name, expected) in v.decoded {
             let s = signal(m, name);
             let got = s.decode(v.data);
-            assert!(
-                close(got, expected),
-                "{}.{name}: {got} vs cantools {expected}",
-                v.message
-            );
+            assert!(close(got, expected), "{}.{name}: {got} vs cantools {expected}", v.message);
             let input = v.values.iter().find(|(n, _)| *n == name).map(|p| p.1);
             if let Some(input) = input {
-                assert!(
-                    close(s.quantize(input), expected),
-                    "quantize {}.{name}",
-                    v.message
-                );
+                assert!(close(s.quantize(input), expected), "quantize {}.{name}", v.message);
             }
         }
     }
@@ -166,12 +141,7 @@ fn raw_encode_matches_cantools() {
         assert_eq!(data, v.data, "{} {:?}", v.message, v.raw);
         for &(name, raw) in v.raw {
             let s = signal(m, name);
-            assert_eq!(
-                s.decode_raw(&data),
-                raw_bits(raw, s.size),
-                "{}.{name}",
-                v.message
-            );
+            assert_eq!(s.decode_raw(&data), raw_bits(raw, s.size), "{}.{name}", v.message);
         }
     }
 }
@@ -185,20 +155,11 @@ fn decode_arbitrary_payloads_like_cantools() {
         let mut values = vec![f64::NAN; m.signals.len()];
         m.decode(&frame, &mut values);
         for (&(name, expected), got) in v.values.iter().zip(&values) {
-            assert!(
-                close(*got, expected),
-                "{}.{name}: {got} vs cantools {expected}",
-                v.message
-            );
+            assert!(close(*got, expected), "{}.{name}: {got} vs cantools {expected}", v.message);
         }
         for &(name, raw) in v.raw {
             let s = signal(m, name);
-            assert_eq!(
-                s.decode_raw(v.data),
-                raw_bits(raw, s.size),
-                "{}.{name}",
-                v.message
-            );
+            assert_eq!(s.decode_raw(v.data), raw_bits(raw, s.size), "{}.{name}", v.message);
         }
     }
 }
@@ -209,18 +170,12 @@ fn codec_test_dbc_layout_and_ids() {
     let ext = db.message("EXT_MIX").expect("EXT_MIX");
     assert_eq!(ext.id, CanId::Extended(0x18FF_1234));
     assert_eq!(ext.cycle_time_ms, Some(100));
-    assert_eq!(
-        db.index_of_id(CanId::Extended(0x18FF_1234)),
-        db.message_index("EXT_MIX")
-    );
+    assert_eq!(db.index_of_id(CanId::Extended(0x18FF_1234)), db.message_index("EXT_MIX"));
     assert_eq!(db.index_of_id(CanId::Standard(0x1234)), None);
     let fd = db.message("BIG_FD").expect("BIG_FD");
     assert_eq!(fd.len, 64);
     assert!(fd.new_frame().is_fd());
-    assert_eq!(
-        db.message("INTEL_MIX").map(|m| m.cycle_time_ms),
-        Some(Some(10))
-    );
+    assert_eq!(db.message("INTEL_MIX").map(|m| m.cycle_time_ms), Some(Some(10)));
     // The BA_DEF_DEF_ default is 0: not cyclic.
     assert_eq!(db.message("MOTO_MIX").map(|m| m.cycle_time_ms), Some(None));
     assert!(db.messages.iter().all(|m| m.e2e.is_none()));
@@ -232,35 +187,17 @@ fn shipped_dbc_matches_cantools() {
     assert_eq!(db.messages.len(), vectors::BENCH_MESSAGES.len());
     for (m, c) in db.messages.iter().zip(vectors::BENCH_MESSAGES) {
         assert_eq!(m.name, c.name);
-        let id = if c.extended {
-            CanId::Extended(c.id)
-        } else {
-            CanId::Standard(c.id as u16)
-        };
+        let id = if c.extended { CanId::Extended(c.id) } else { CanId::Standard(c.id as u16) };
         assert_eq!(m.id, id, "{}", c.name);
         assert_eq!(m.len, c.len, "{}", c.name);
         assert_eq!(m.cycle_time_ms, c.cycle_time_ms, "{}", c.name);
         assert_eq!(m.transmitter.as_deref(), Some(c.sender), "{}", c.name);
         assert_eq!(m.signals.len(), c.signals.len(), "{}", c.name);
-        for (s, &(name, start, size, big_endian, signed, factor, offset, min, max)) in
-            m.signals.iter().zip(c.signals)
-        {
+        for (s, &(name, start, size, big_endian, signed, factor, offset, min, max)) in m.signals.iter().zip(c.signals) {
             assert_eq!(s.name, name);
-            assert_eq!(
-                (s.start_bit, s.size, s.signed),
-                (start, size, signed),
-                "{name}"
-            );
-            assert_eq!(
-                s.byte_order == can_protocol::ByteOrder::Motorola,
-                big_endian,
-                "{name}"
-            );
-            assert_eq!(
-                (s.factor, s.offset, s.min, s.max),
-                (factor, offset, min, max),
-                "{name}"
-            );
+            assert_eq!((s.start_bit, s.size, s.signed), (start, size, signed), "{name}");
+            assert_eq!(s.byte_order == can_protocol::ByteOrder::Motorola, big_endian, "{name}");
+            assert_eq!((s.factor, s.offset, s.min, s.max), (factor, offset, min, max), "{name}");
         }
         // E2E: exactly the messages with a Counter/CRC pair, data ID = CAN ID.
         let has_pair = m.signal("Counter").is_some() && m.signal("CRC").is_some();
@@ -271,10 +208,7 @@ fn shipped_dbc_matches_cantools() {
             assert_eq!(u32::from(e2e.data_id), c.id & 0xFFFF);
             let counter_bits = m.signals[e2e.counter_signal].size;
             assert_eq!(u32::from(e2e.counter_modulus), 1 << counter_bits);
-            assert_eq!(
-                e2e.crc_byte,
-                usize::from(m.signals[e2e.crc_signal].start_bit / 8)
-            );
+            assert_eq!(e2e.crc_byte, usize::from(m.signals[e2e.crc_signal].start_bit / 8));
         }
     }
 }
@@ -301,9 +235,7 @@ fn shipped_dbc_contract() {
             assert_eq!(e2e.data_id, id, "{name}");
         }
     }
-    let from_file = Database::from_file(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc/tvc_bench.dbc"),
-    )
-    .expect("file loads");
+    let from_file = Database::from_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc/tvc_bench.dbc"))
+        .expect("file loads");
     assert_eq!(from_file, db);
 }

@@ -47,32 +47,28 @@ fn layout() -> impl Strategy<Value = (SignalDef, usize)> {
         ],
         prop_oneof![Just(0.0), -1e4f64..1e4],
     )
-        .prop_filter_map(
-            "signal must fit",
-            |(order, size, len, index, signed, factor, offset)| {
-                // Candidate start bits whose whole walk stays inside the payload.
-                let starts: Vec<u16> = (0..(8 * len) as u16)
-                    .filter(|&s| positions(order, s, size).iter().all(|&b| b < 8 * len))
-                    .collect();
-                if starts.is_empty() {
-                    return None;
-                }
-                let start_bit = starts[index.index(starts.len())];
-                let signal = SignalDef {
-                    name: "S".into(),
-                    start_bit,
-                    size,
-                    byte_order: order,
-                    signed,
-                    factor,
-                    offset,
-                    min: 0.0,
-                    max: 0.0,
-                    unit: String::new(),
-                };
-                Some((signal, len))
-            },
-        )
+        .prop_filter_map("signal must fit", |(order, size, len, index, signed, factor, offset)| {
+            // Candidate start bits whose whole walk stays inside the payload.
+            let starts: Vec<u16> =
+                (0..(8 * len) as u16).filter(|&s| positions(order, s, size).iter().all(|&b| b < 8 * len)).collect();
+            if starts.is_empty() {
+                return None;
+            }
+            let start_bit = starts[index.index(starts.len())];
+            let signal = SignalDef {
+                name: "S".into(),
+                start_bit,
+                size,
+                byte_order: order,
+                signed,
+                factor,
+                offset,
+                min: 0.0,
+                max: 0.0,
+                unit: String::new(),
+            };
+            Some((signal, len))
+        })
 }
 
 /// The raw integer range of a signal, as i128.
@@ -92,10 +88,7 @@ fn bit(data: &[u8], p: usize) -> u8 {
 /// `default` cases, or `PROPTEST_CASES` when set (for longer runs); an explicit
 /// `cases` in the config would otherwise override the variable.
 fn cases(default: u32) -> u32 {
-    std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
+    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
 }
 
 proptest! {

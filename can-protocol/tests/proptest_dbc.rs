@@ -62,11 +62,7 @@ enum Mutation {
 /// Characters that matter to the DBC grammar, plus some that do not.
 fn dbc_char() -> impl Strategy<Value = char> {
     prop_oneof![
-        prop::sample::select(
-            " \t\n\r:|@+-()[],;\"0123456789_ABCMSGOB"
-                .chars()
-                .collect::<Vec<_>>()
-        ),
+        prop::sample::select(" \t\n\r:|@+-()[],;\"0123456789_ABCMSGOB".chars().collect::<Vec<_>>()),
         any::<char>(),
     ]
 }
@@ -77,18 +73,13 @@ fn mutation() -> impl Strategy<Value = Mutation> {
         (any::<prop::sample::Index>(), dbc_char()).prop_map(|(i, c)| Mutation::Insert(i, c)),
         (any::<prop::sample::Index>(), 1usize..40).prop_map(|(i, n)| Mutation::Delete(i, n)),
         any::<prop::sample::Index>().prop_map(Mutation::DuplicateLine),
-        (any::<prop::sample::Index>(), any::<prop::sample::Index>())
-            .prop_map(|(i, n)| Mutation::Number(i, n)),
+        (any::<prop::sample::Index>(), any::<prop::sample::Index>()).prop_map(|(i, n)| Mutation::Number(i, n)),
     ]
 }
 
 /// Byte offset of the `index`-th char boundary.
 fn char_offset(text: &str, index: prop::sample::Index) -> usize {
-    let boundaries: Vec<usize> = text
-        .char_indices()
-        .map(|(i, _)| i)
-        .chain([text.len()])
-        .collect();
+    let boundaries: Vec<usize> = text.char_indices().map(|(i, _)| i).chain([text.len()]).collect();
     boundaries[index.index(boundaries.len())]
 }
 
@@ -106,10 +97,7 @@ fn apply(text: &mut String, m: &Mutation) {
         }
         Mutation::Delete(i, n) => {
             let at = char_offset(text, *i);
-            let end = text[at..]
-                .char_indices()
-                .nth(*n)
-                .map_or(text.len(), |(k, _)| at + k);
+            let end = text[at..].char_indices().nth(*n).map_or(text.len(), |(k, _)| at + k);
             text.replace_range(at..end, "");
         }
         Mutation::DuplicateLine(i) => {
@@ -176,10 +164,7 @@ fn load_checked(text: &str) -> Result<(), TestCaseError> {
 /// `default` cases, or `PROPTEST_CASES` when set (for longer runs); an explicit
 /// `cases` in the config would otherwise override the variable.
 fn cases(default: u32) -> u32 {
-    std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
+    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
 }
 
 proptest! {
@@ -221,10 +206,7 @@ fn number_mutations_reach_validation() {
         for edge in ["65", "4294967296", "2048", "0"] {
             let mut text = TVC_BENCH_DBC.to_string();
             text.replace_range(a..b, edge);
-            if matches!(
-                Database::from_dbc_str(&text),
-                Err(DbcLoadError::Invalid { .. })
-            ) {
+            if matches!(Database::from_dbc_str(&text), Err(DbcLoadError::Invalid { .. })) {
                 invalid += 1;
             }
         }

@@ -38,10 +38,7 @@ pub(crate) fn only_level(field: &str, level: u8, implemented: &[u8]) -> Result<(
     if implemented.contains(&level) {
         Ok(())
     } else {
-        Err(ParamError::new(
-            field,
-            format!("level {level} is not available; implemented levels: {implemented:?}"),
-        ))
+        Err(ParamError::new(field, format!("level {level} is not available; implemented levels: {implemented:?}")))
     }
 }
 

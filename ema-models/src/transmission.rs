@@ -106,7 +106,8 @@ mod tests {
     #[test]
     fn rigid_shaft_follows_the_stroke() {
         let mut screw = RigidScrew::new(0.01);
-        let shaft = screw.shaft_after(ShaftState::default(), StrokeState { stroke_m: 0.01, stroke_rate_m_s: 0.02 }, 1e-4);
+        let shaft =
+            screw.shaft_after(ShaftState::default(), StrokeState { stroke_m: 0.01, stroke_rate_m_s: 0.02 }, 1e-4);
         assert!((shaft.angle_rad - TAU).abs() < 1e-12);
         assert!((shaft.speed_rad_s - 2.0 * TAU).abs() < 1e-12);
     }

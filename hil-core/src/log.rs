@@ -212,21 +212,28 @@ mod tests {
         let state = database.message("TVC_STATE").unwrap().clone();
         let mut frame = state.new_frame();
         state.signal("Pitch").unwrap().encode(frame.data_mut(), 1.234);
-        let layout = LogLayout { dir: dir.clone(), signal_names: vec!["a".into(), "b".into()], database, period_s: 0.001 };
+        let layout =
+            LogLayout { dir: dir.clone(), signal_names: vec!["a".into(), "b".into()], database, period_s: 0.001 };
         let (mut producer, writer) = LogWriter::start(layout, 16).unwrap();
         let mut values = [0.0; MAX_SIGNALS];
         values[0] = 1.5;
         values[1] = -2.0;
         producer.push(LogRecord::Signals { cycle: 0, values, len: 2 });
         producer.push(LogRecord::Tx { cycle: 0, frame });
-        producer.push(LogRecord::Timing(CycleTiming { cycle: 0, wake_latency_ns: Some(42), compute_ns: 7, overrun: false }));
+        producer.push(LogRecord::Timing(CycleTiming {
+            cycle: 0,
+            wake_latency_ns: Some(42),
+            compute_ns: 7,
+            overrun: false,
+        }));
         drop(producer);
         assert_eq!(writer.finish().unwrap(), 3);
         let signals = std::fs::read_to_string(dir.join("signals.csv")).unwrap();
         assert_eq!(signals, "cycle,t_s,a,b\n0,0.001,1.5,-2\n");
         let timing = std::fs::read_to_string(dir.join("timing.csv")).unwrap();
         assert_eq!(timing, "cycle,wake_latency_ns,compute_ns,overrun\n0,42,7,0\n");
-        let tx: serde_json::Value = serde_json::from_str(std::fs::read_to_string(dir.join("tx_frames.jsonl")).unwrap().trim()).unwrap();
+        let tx: serde_json::Value =
+            serde_json::from_str(std::fs::read_to_string(dir.join("tx_frames.jsonl")).unwrap().trim()).unwrap();
         assert_eq!(tx["name"], "TVC_STATE");
         assert_eq!(tx["id"], 0x180);
         assert!((tx["signals"]["Pitch"].as_f64().unwrap() - 1.234).abs() < 1e-9);

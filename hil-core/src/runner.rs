@@ -152,11 +152,7 @@ impl<B: Bus> Runner<B> {
             cycles,
             stop_reason,
             timing: self.stats.summary(),
-            bus: BusCounters {
-                rx_discarded: self.bus.discarded(),
-                tx_overflow: self.tx.overflowed(),
-                ..self.counters
-            },
+            bus: BusCounters { rx_discarded: self.bus.discarded(), tx_overflow: self.tx.overflowed(), ..self.counters },
             log_dropped: self.log.as_ref().map_or(0, LogProducer::dropped),
         }
     }
@@ -171,7 +167,12 @@ impl<B: Bus> Runner<B> {
         None
     }
 
-    fn run_realtime<S: BenchSystem>(&mut self, system: &mut S, limits: RunLimits, signal_count: usize) -> (u64, StopReason) {
+    fn run_realtime<S: BenchSystem>(
+        &mut self,
+        system: &mut S,
+        limits: RunLimits,
+        signal_count: usize,
+    ) -> (u64, StopReason) {
         let mut cycle = 0u64;
         let mut deadline = monotonic_ns() + self.period_ns;
         loop {
@@ -244,7 +245,12 @@ impl<B: Bus> Runner<B> {
     }
 
     /// Stepped read phase: hand frames to the system until one is a SYNC.
-    fn read_until_sync<S: BenchSystem>(&mut self, system: &mut S, limits: &RunLimits, timeout_ns: i64) -> Result<(), StopReason> {
+    fn read_until_sync<S: BenchSystem>(
+        &mut self,
+        system: &mut S,
+        limits: &RunLimits,
+        timeout_ns: i64,
+    ) -> Result<(), StopReason> {
         let give_up_at = monotonic_ns().saturating_add(timeout_ns);
         loop {
             match self.bus.try_recv() {

@@ -143,7 +143,9 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
     let cycles = (duration > 0.0).then(|| (duration / period).round().max(1.0) as u64);
     let sync_timeout_s = args.sync_timeout.unwrap_or(config.loop_.sync_timeout_s);
     if !(sync_timeout_s.is_finite() && sync_timeout_s > 0.0) {
-        return Err(AppError::Usage(format!("--sync-timeout: must be a positive number of seconds, got {sync_timeout_s}")));
+        return Err(AppError::Usage(format!(
+            "--sync-timeout: must be a positive number of seconds, got {sync_timeout_s}"
+        )));
     }
     let (database, dbc_name) = match &config.bus.dbc {
         Some(path) => {
@@ -153,7 +155,8 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
         }
         None => {
             let name = "<embedded can-protocol/dbc/tvc_bench.dbc>".to_string();
-            let db = Database::from_dbc_str(TVC_BENCH_DBC).map_err(|source| AppError::Dbc { path: name.clone(), source })?;
+            let db =
+                Database::from_dbc_str(TVC_BENCH_DBC).map_err(|source| AppError::Dbc { path: name.clone(), source })?;
             (db, name)
         }
     };
@@ -208,8 +211,15 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         let stepped = plan.clock == ClockKind::Stepped;
         // Unbounded runs get a stepped stand-in that goes on until the simulator stops.
         let standin_cycles = plan.cycles.unwrap_or(u64::MAX);
-        let handle = standin::spawn(peer_end, plan.database.clone(), plan.config.standin.steps.clone(), period_s, stepped, standin_cycles)
-            .map_err(|e| AppError::Output(format!("cannot start the flight-computer stand-in: {e}")))?;
+        let handle = standin::spawn(
+            peer_end,
+            plan.database.clone(),
+            plan.config.standin.steps.clone(),
+            period_s,
+            stepped,
+            standin_cycles,
+        )
+        .map_err(|e| AppError::Output(format!("cannot start the flight-computer stand-in: {e}")))?;
         let (report, log) = execute(sim_end, clock, period, log, &mut bench, limits, &plan);
         drop(log);
         let standin = handle.join().ok();
@@ -267,7 +277,14 @@ fn us(ns: f64) -> String {
     format!("{:.1}", ns / 1000.0)
 }
 
-fn print_summary(plan: &RunPlan, r: &RunReport, t: &Tracking, rx: &RxCounters, tx_clamped: u64, standin: Option<&StandinReport>) {
+fn print_summary(
+    plan: &RunPlan,
+    r: &RunReport,
+    t: &Tracking,
+    rx: &RxCounters,
+    tx_clamped: u64,
+    standin: Option<&StandinReport>,
+) {
     let period = plan.config.loop_.period_s;
     println!(
         "run: {} cycles ({:.3} s model time) on {}, {} clock, period {} ms, {} substeps; stopped: {:?}",
@@ -295,13 +312,21 @@ fn print_summary(plan: &RunPlan, r: &RunReport, t: &Tracking, rx: &RxCounters, t
     if w.count > 0 {
         println!(
             "timing: wake-up latency min/avg/p99/max = {}/{}/{}/{} us",
-            us(w.min as f64), us(w.avg), us(w.p99 as f64), us(w.max as f64)
+            us(w.min as f64),
+            us(w.avg),
+            us(w.p99 as f64),
+            us(w.max as f64)
         );
     }
     let c = &r.timing.compute_ns;
     println!(
         "timing: compute min/avg/p99/max = {}/{}/{}/{} us; overruns {} ({} deadlines skipped)",
-        us(c.min as f64), us(c.avg), us(c.p99 as f64), us(c.max as f64), r.timing.overruns, r.timing.skipped_cycles
+        us(c.min as f64),
+        us(c.avg),
+        us(c.p99 as f64),
+        us(c.max as f64),
+        r.timing.overruns,
+        r.timing.skipped_cycles
     );
     if let Some(s) = standin {
         println!(

@@ -92,7 +92,10 @@ impl TvcBench {
     /// Apply a command (clamped to the gimbal range).
     pub fn set_command(&mut self, command: TvcCommand) {
         let limit = self.gimbal_limit_deg;
-        self.command = TvcCommand { pitch_deg: command.pitch_deg.clamp(-limit, limit), yaw_deg: command.yaw_deg.clamp(-limit, limit) };
+        self.command = TvcCommand {
+            pitch_deg: command.pitch_deg.clamp(-limit, limit),
+            yaw_deg: command.yaw_deg.clamp(-limit, limit),
+        };
         let q = Vector2::new(self.command.pitch_deg.to_radians(), self.command.yaw_deg.to_radians());
         self.stroke_cmd_m = strokes_from_angles(self.stand.geometry(), q);
     }
@@ -138,7 +141,8 @@ impl BenchSystem for TvcBench {
         for _ in 0..self.substeps {
             self.stand.step(self.stroke_cmd_m, self.substep_s);
         }
-        let q = angles_from_strokes(self.stand.geometry(), self.stand.strokes_m()).unwrap_or_else(|| self.stand.angles_rad());
+        let q = angles_from_strokes(self.stand.geometry(), self.stand.strokes_m())
+            .unwrap_or_else(|| self.stand.angles_rad());
         self.measured_deg = q.map(f64::to_degrees);
         let error = Vector2::new(self.command.pitch_deg, self.command.yaw_deg) - self.measured_deg;
         self.error_sq_sum += error.component_mul(&error);

@@ -182,7 +182,8 @@ impl BenchConfig {
     /// Read and check a file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read { file: file.clone(), reason: e.to_string() })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::Read { file: file.clone(), reason: e.to_string() })?;
         let mut config = Self::from_toml(&text, &file)?;
         if let Some(dbc) = config.bus.dbc.as_mut() {
             if dbc.is_relative() {
@@ -216,7 +217,10 @@ impl BenchConfig {
         let l = &self.loop_;
         positive("loop.period_s", l.period_s)?;
         if l.period_s > 1.0 {
-            return Err(ParamError::new("loop.period_s", format!("{} s is longer than the 1 s this bench supports", l.period_s)));
+            return Err(ParamError::new(
+                "loop.period_s",
+                format!("{} s is longer than the 1 s this bench supports", l.period_s),
+            ));
         }
         if l.substeps == 0 || l.substeps > 1000 {
             return Err(ParamError::new("loop.substeps", format!("must be 1..=1000, got {}", l.substeps)));
@@ -235,11 +239,17 @@ impl BenchConfig {
         }
         positive("stand.gimbal_limit_deg", s.gimbal_limit_deg)?;
         if s.gimbal_limit_deg >= 30.0 {
-            return Err(ParamError::new("stand.gimbal_limit_deg", "must be below 30 deg (the Cardan model's range of validity here)"));
+            return Err(ParamError::new(
+                "stand.gimbal_limit_deg",
+                "must be below 30 deg (the Cardan model's range of validity here)",
+            ));
         }
         positive("stand.hard_stop.angle_deg", s.hard_stop.angle_deg)?;
         if s.hard_stop.angle_deg < s.gimbal_limit_deg {
-            return Err(ParamError::new("stand.hard_stop.angle_deg", "must not be inside the commanded gimbal range (stand.gimbal_limit_deg)"));
+            return Err(ParamError::new(
+                "stand.hard_stop.angle_deg",
+                "must not be inside the commanded gimbal range (stand.gimbal_limit_deg)",
+            ));
         }
         positive("stand.hard_stop.stiffness_n_m_per_rad", s.hard_stop.stiffness_n_m_per_rad)?;
         non_negative("stand.hard_stop.damping_n_m_s_per_rad", s.hard_stop.damping_n_m_s_per_rad)?;
@@ -249,7 +259,10 @@ impl BenchConfig {
             positive(&format!("stand.nozzle.inertia_about_gimbal_kg_m2[{i}]"), *inertia)?;
         }
         if self.actuator.len() != 2 {
-            return Err(ParamError::new("actuator", format!("exactly two [[actuator]] tables are needed, found {}", self.actuator.len())));
+            return Err(ParamError::new(
+                "actuator",
+                format!("exactly two [[actuator]] tables are needed, found {}", self.actuator.len()),
+            ));
         }
         for (i, a) in self.actuator.iter().enumerate() {
             let at = format!("actuator[{i}]");

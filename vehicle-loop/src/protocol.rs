@@ -125,7 +125,9 @@ impl BenchProtocol {
         let cmd = message(&db, "TVC_CMD")?;
         let state = message(&db, "TVC_STATE")?;
         let status = [message(&db, EMA_STATUS_MESSAGES[0])?, message(&db, EMA_STATUS_MESSAGES[1])?];
-        for (index, name) in [(cmd, "TVC_CMD"), (state, "TVC_STATE"), (status[0], "EMA1_STATUS"), (status[1], "EMA2_STATUS")] {
+        for (index, name) in
+            [(cmd, "TVC_CMD"), (state, "TVC_STATE"), (status[0], "EMA1_STATUS"), (status[1], "EMA2_STATUS")]
+        {
             protected(&db, index, name)?;
         }
         let mut status_signals = [[0usize; 5]; 2];
@@ -222,7 +224,14 @@ impl BenchProtocol {
     }
 
     /// Queue this cycle's telemetry: EMA statuses when due, then TVC_STATE (always last).
-    pub fn telemetry(&mut self, cycle: u64, pitch_deg: f64, yaw_deg: f64, status: &[EmaStatus; 2], out: &mut impl FnMut(Frame)) {
+    pub fn telemetry(
+        &mut self,
+        cycle: u64,
+        pitch_deg: f64,
+        yaw_deg: f64,
+        status: &[EmaStatus; 2],
+        out: &mut impl FnMut(Frame),
+    ) {
         if cycle.is_multiple_of(self.status_every_cycles) {
             for (k, s) in status.iter().enumerate() {
                 let m = &self.db.messages[self.status[k]];
@@ -241,10 +250,8 @@ impl BenchProtocol {
             let m = &self.db.messages[self.state];
             let mut frame = m.new_frame();
             let data = frame.data_mut();
-            let clamped = [
-                m.signals[self.state_pitch].encode(data, pitch_deg),
-                m.signals[self.state_yaw].encode(data, yaw_deg),
-            ];
+            let clamped =
+                [m.signals[self.state_pitch].encode(data, pitch_deg), m.signals[self.state_yaw].encode(data, yaw_deg)];
             m.signals[self.state_cycle].encode_raw(data, cycle & 0xFFFF);
             self.tx_clamped += clamped.iter().filter(|c| **c).count() as u64;
             self.state_e2e.seal(m, &mut frame);

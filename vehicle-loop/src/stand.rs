@@ -56,7 +56,11 @@ impl ActuatorGeometry {
     pub fn new(structure: [f64; 3], nozzle: [f64; 3]) -> Self {
         let structure_attach_m = Vector3::from(structure);
         let nozzle_attach_m = Vector3::from(nozzle);
-        ActuatorGeometry { structure_attach_m, nozzle_attach_m, neutral_length_m: (nozzle_attach_m - structure_attach_m).norm() }
+        ActuatorGeometry {
+            structure_attach_m,
+            nozzle_attach_m,
+            neutral_length_m: (nozzle_attach_m - structure_attach_m).norm(),
+        }
     }
 }
 
@@ -167,7 +171,8 @@ impl TestStand {
         let inertia = Matrix3::from_diagonal(&Vector3::new(i[0], i[1], i[2]));
         let zero = Vector2::zeros();
         let mass_matrix = angular_jacobian(zero).transpose() * inertia * angular_jacobian(zero);
-        let inv = mass_matrix.try_inverse().ok_or_else(|| ema_models::ParamError::new("stand.nozzle", "singular inertia"))?;
+        let inv =
+            mass_matrix.try_inverse().ok_or_else(|| ema_models::ParamError::new("stand.nozzle", "singular inertia"))?;
         let mut emas = Vec::with_capacity(2);
         for (k, (a, g)) in actuators.iter().zip(&geometry).enumerate() {
             // The load's inertia seen along this stroke at zero deflection: 1/(a M⁻¹ aᵀ).
@@ -181,9 +186,15 @@ impl TestStand {
             }
             emas.push(Ema::new(&a.ema_params(), 1.0 / compliance).map_err(|e| e.within(&format!("actuator[{k}]")))?);
         }
-        let jac = Matrix2::from_rows(&[stroke_kinematics(&geometry[0], zero, zero).jacobian, stroke_kinematics(&geometry[1], zero, zero).jacobian]);
+        let jac = Matrix2::from_rows(&[
+            stroke_kinematics(&geometry[0], zero, zero).jacobian,
+            stroke_kinematics(&geometry[1], zero, zero).jacobian,
+        ]);
         if jac.determinant().abs() < 1e-6 {
-            return Err(ema_models::ParamError::new("actuator", "the two actuators cannot move pitch and yaw independently"));
+            return Err(ema_models::ParamError::new(
+                "actuator",
+                "the two actuators cannot move pitch and yaw independently",
+            ));
         }
         let mut stand = TestStand {
             geometry,
@@ -267,7 +278,8 @@ impl TestStand {
     /// Advance by `dt` with stroke commands `stroke_cmd_m`.
     pub fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64) {
         let load = [self.stroke_state(0), self.stroke_state(1)];
-        let ports = [self.emas[0].drive(stroke_cmd_m[0], load[0], dt), self.emas[1].drive(stroke_cmd_m[1], load[1], dt)];
+        let ports =
+            [self.emas[0].drive(stroke_cmd_m[0], load[0], dt), self.emas[1].drive(stroke_cmd_m[1], load[1], dt)];
         let stroke_accel = self.integrate(&ports, dt);
         let load_after = [self.stroke_state(0), self.stroke_state(1)];
         for ((ema, accel), after) in self.emas.iter_mut().zip(stroke_accel).zip(load_after) {

@@ -87,12 +87,30 @@ impl Peer {
 /// `stepped`: drive the simulator's stepped clock for `cycles` cycles, one SYNC
 /// each, waiting for each cycle's TVC_STATE. Otherwise send a command every
 /// period until the simulator closes its end.
-pub fn spawn(bus: LoopbackBus, db: Database, steps: Vec<[f64; 3]>, period_s: f64, stepped: bool, cycles: u64) -> std::io::Result<JoinHandle<StandinReport>> {
-    let (Some(cmd), Some(sync), Some(state)) = (db.message_index("TVC_CMD"), db.message_index("SYNC"), db.message_index("TVC_STATE")) else {
+pub fn spawn(
+    bus: LoopbackBus,
+    db: Database,
+    steps: Vec<[f64; 3]>,
+    period_s: f64,
+    stepped: bool,
+    cycles: u64,
+) -> std::io::Result<JoinHandle<StandinReport>> {
+    let (Some(cmd), Some(sync), Some(state)) =
+        (db.message_index("TVC_CMD"), db.message_index("SYNC"), db.message_index("TVC_STATE"))
+    else {
         return Err(std::io::Error::other("the DBC lacks TVC_CMD, SYNC or TVC_STATE"));
     };
     let receivers = vec![E2eReceiver::new(1); db.messages.len()];
-    let mut peer = Peer { bus, db, cmd, sync, state, cmd_sender: E2eSender::default(), receivers, report: StandinReport::default() };
+    let mut peer = Peer {
+        bus,
+        db,
+        cmd,
+        sync,
+        state,
+        cmd_sender: E2eSender::default(),
+        receivers,
+        report: StandinReport::default(),
+    };
     std::thread::Builder::new().name("fc-standin".into()).spawn(move || {
         if stepped {
             run_stepped(&mut peer, &steps, period_s, cycles);

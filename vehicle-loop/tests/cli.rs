@@ -59,7 +59,8 @@ fn a_ten_second_realtime_run_prints_its_timing() {
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("run: 10000 cycles"), "{out}");
     let line = out.lines().find(|l| l.starts_with("timing: wake-up latency min/avg/p99/max = ")).expect(&out);
-    let figures: Vec<f64> = line.rsplit("= ").next().unwrap().trim_end_matches(" us").split('/').map(|v| v.parse().unwrap()).collect();
+    let figures: Vec<f64> =
+        line.rsplit("= ").next().unwrap().trim_end_matches(" us").split('/').map(|v| v.parse().unwrap()).collect();
     assert_eq!(figures.len(), 4, "{line}");
     assert!(figures[0] <= figures[1] && figures[1] <= figures[3] && figures[2] <= figures[3], "{line}");
     assert!(out.contains("overruns "), "{out}");

@@ -40,11 +40,7 @@ pub(super) fn decode_text(bytes: &[u8]) -> Result<Cow<'_, str>, DbcLoadError> {
 pub(super) fn database_from_str(text: &str) -> Result<Database, DbcLoadError> {
     check_message_id_literals(text)?;
     let dbc = parse(text)?;
-    let messages = dbc
-        .messages
-        .iter()
-        .map(|m| convert_message(&dbc, m))
-        .collect::<Result<Vec<_>, _>>()?;
+    let messages = dbc.messages.iter().map(|m| convert_message(&dbc, m)).collect::<Result<Vec<_>, _>>()?;
     check_unique(&messages)?;
     Ok(Database { messages })
 }
@@ -67,9 +63,7 @@ fn parse(text: &str) -> Result<Dbc, DbcLoadError> {
                 .map(|s| (*s).to_string())
                 .or_else(|| payload.downcast_ref::<String>().cloned())
                 .unwrap_or_default();
-            Err(DbcLoadError::Syntax(format!(
-                "the DBC parser (can-dbc) panicked on this input: {detail}"
-            )))
+            Err(DbcLoadError::Syntax(format!("the DBC parser (can-dbc) panicked on this input: {detail}")))
         }
     }
 }
@@ -132,10 +126,7 @@ fn check_message_id_literals(text: &str) -> Result<(), DbcLoadError> {
 }
 
 fn invalid(message: &str, reason: impl Into<String>) -> DbcLoadError {
-    DbcLoadError::Invalid {
-        message: message.to_string(),
-        reason: reason.into(),
-    }
+    DbcLoadError::Invalid { message: message.to_string(), reason: reason.into() }
 }
 
 fn convert_message(dbc: &Dbc, message: &can_dbc::Message) -> Result<MessageDef, DbcLoadError> {
@@ -181,9 +172,7 @@ fn cycle_time_ms(dbc: &Dbc, id: MessageId) -> Result<Option<u32>, String> {
     let ms = match *value {
         AttributeValue::Uint(v) => u32::try_from(v).ok(),
         AttributeValue::Int(v) => u32::try_from(v).ok(),
-        AttributeValue::Double(v)
-            if v.fract() == 0.0 && (0.0..=f64::from(u32::MAX)).contains(&v) =>
-        {
+        AttributeValue::Double(v) if v.fract() == 0.0 && (0.0..=f64::from(u32::MAX)).contains(&v) => {
             // Whole and in range, so the cast is exact.
             Some(v as u32)
         }
@@ -192,10 +181,7 @@ fn cycle_time_ms(dbc: &Dbc, id: MessageId) -> Result<Option<u32>, String> {
     match ms {
         Some(0) => Ok(None),
         Some(ms) => Ok(Some(ms)),
-        None => Err(format!(
-            "{CYCLE_TIME_ATTRIBUTE} {} is not a whole number of milliseconds",
-            attribute_text(value)
-        )),
+        None => Err(format!("{CYCLE_TIME_ATTRIBUTE} {} is not a whole number of milliseconds", attribute_text(value))),
     }
 }
 
@@ -225,17 +211,13 @@ fn convert_signal(
 ) -> Result<SignalDef, String> {
     let name = &signal.name;
     if signal.multiplexer_indicator != MultiplexIndicator::Plain {
-        return Err(format!(
-            "signal {name} is multiplexed; multiplexed messages are not supported"
-        ));
+        return Err(format!("signal {name} is multiplexed; multiplexed messages are not supported"));
     }
     if dbc
         .extended_value_type_for_signal(message.id, name)
         .is_some_and(|t| *t != can_dbc::SignalExtendedValueType::SignedOrUnsignedInteger)
     {
-        return Err(format!(
-            "signal {name} is an IEEE float (SIG_VALTYPE_); only integer signals are supported"
-        ));
+        return Err(format!("signal {name} is an IEEE float (SIG_VALTYPE_); only integer signals are supported"));
     }
     let size = u8::try_from(signal.size)
         .ok()
@@ -287,10 +269,7 @@ fn check_signals_disjoint(signals: &[SignalDef], len: usize) -> Result<(), Strin
     for (i, later) in masks.iter().enumerate() {
         for (j, earlier) in masks[..i].iter().enumerate() {
             if later.iter().zip(earlier).any(|(a, b)| a & b != 0) {
-                return Err(format!(
-                    "signals {} and {} overlap",
-                    signals[j].name, signals[i].name
-                ));
+                return Err(format!("signals {} and {} overlap", signals[j].name, signals[i].name));
             }
         }
     }
@@ -325,19 +304,14 @@ fn detect_e2e(signals: &[SignalDef], id: CanId) -> Result<Option<E2eDef>, String
         ));
     }
     if crc.signed || crc.size != 8 {
-        return Err(format!(
-            "E2E signal {CRC_NAME} must be an unsigned 8-bit signal"
-        ));
+        return Err(format!("E2E signal {CRC_NAME} must be an unsigned 8-bit signal"));
     }
     let aligned_bit = match crc.byte_order {
         ByteOrder::Intel => 0,    // start bit = LSB = bit 0 of its byte
         ByteOrder::Motorola => 7, // start bit = MSB = bit 7 of its byte
     };
     if crc.start_bit % 8 != aligned_bit {
-        return Err(format!(
-            "E2E signal {CRC_NAME} (start bit {}) must fill exactly one byte",
-            crc.start_bit
-        ));
+        return Err(format!("E2E signal {CRC_NAME} (start bit {}) must fill exactly one byte", crc.start_bit));
     }
     Ok(Some(E2eDef {
         counter_signal,
@@ -356,10 +330,7 @@ fn check_unique(messages: &[MessageDef]) -> Result<(), DbcLoadError> {
     let mut names: HashSet<&str> = HashSet::new();
     for message in messages {
         if let Some(first) = ids.insert(message.id, &message.name) {
-            return Err(invalid(
-                &message.name,
-                format!("identifier {:#x} is also used by {first}", message.id.raw()),
-            ));
+            return Err(invalid(&message.name, format!("identifier {:#x} is also used by {first}", message.id.raw())));
         }
         if !names.insert(&message.name) {
             return Err(invalid(&message.name, "message name is used twice"));
@@ -403,10 +374,7 @@ mod tests {
     fn assert_invalid(text: &str, needle: &str) {
         let (message, reason) = invalid_reason(text);
         assert_eq!(message, "M");
-        assert!(
-            reason.contains(needle),
-            "reason {reason:?} lacks {needle:?}"
-        );
+        assert!(reason.contains(needle), "reason {reason:?} lacks {needle:?}");
     }
 
     #[track_caller]
@@ -426,48 +394,26 @@ mod tests {
         assert!(message.contains("SG_ PitchCmd"), "{message}");
 
         let message = syntax_message("VERSION \"\"\nthis is not a DBC\n");
-        assert!(
-            message.starts_with("line 2, column 1: expected a DBC statement"),
-            "{message}"
-        );
+        assert!(message.starts_with("line 2, column 1: expected a DBC statement"), "{message}");
         let error = load("BO_ 1 M: -1 A\n").expect_err("negative length");
-        assert!(
-            error.to_string().starts_with("DBC syntax error: "),
-            "{error}"
-        );
+        assert!(error.to_string().starts_with("DBC syntax error: "), "{error}");
     }
 
     #[test]
     fn minimal_and_empty_inputs() {
-        assert_eq!(
-            load("").expect("empty text is an empty DBC").messages,
-            vec![]
-        );
+        assert_eq!(load("").expect("empty text is an empty DBC").messages, vec![]);
         let db = load(&dbc("BO_ 1 M: 0 A", &[])).expect("loads");
         assert_eq!(db.messages[0].len, 0);
         assert_eq!(db.messages[0].transmitter.as_deref(), Some("A"));
-        let db = load(&dbc(
-            "BO_ 1 M: 8 Vector__XXX",
-            &["S : 0|8@1+ (1,0) [0|0] \"\""],
-        ))
-        .expect("loads");
+        let db = load(&dbc("BO_ 1 M: 8 Vector__XXX", &["S : 0|8@1+ (1,0) [0|0] \"\""])).expect("loads");
         assert_eq!(db.messages[0].transmitter, None);
     }
 
     #[test]
     fn signal_sizes() {
-        assert_invalid(
-            &dbc("BO_ 1 M: 8 A", &["S : 0|0@1+ (1,0) [0|0] \"\""]),
-            "0 bits",
-        );
-        assert_invalid(
-            &dbc("BO_ 1 M: 64 A", &["S : 0|65@1+ (1,0) [0|0] \"\""]),
-            "65 bits",
-        );
-        assert_invalid(
-            &dbc("BO_ 1 M: 64 A", &["S : 0|99999999999@1+ (1,0) [0|0] \"\""]),
-            "99999999999 bits",
-        );
+        assert_invalid(&dbc("BO_ 1 M: 8 A", &["S : 0|0@1+ (1,0) [0|0] \"\""]), "0 bits");
+        assert_invalid(&dbc("BO_ 1 M: 64 A", &["S : 0|65@1+ (1,0) [0|0] \"\""]), "65 bits");
+        assert_invalid(&dbc("BO_ 1 M: 64 A", &["S : 0|99999999999@1+ (1,0) [0|0] \"\""]), "99999999999 bits");
         assert!(load(&dbc("BO_ 1 M: 8 A", &["S : 0|64@1- (1,0) [0|0] \"\""])).is_ok());
     }
 
@@ -475,33 +421,18 @@ mod tests {
     fn signals_must_fit_the_payload() {
         // Intel: the last bit is start + size - 1.
         assert!(load(&dbc("BO_ 1 M: 2 A", &["S : 4|12@1+ (1,0) [0|0] \"\""])).is_ok());
-        assert_invalid(
-            &dbc("BO_ 1 M: 2 A", &["S : 5|12@1+ (1,0) [0|0] \"\""]),
-            "does not fit",
-        );
-        assert_invalid(
-            &dbc("BO_ 1 M: 2 A", &["S : 700|1@1+ (1,0) [0|0] \"\""]),
-            "does not fit",
-        );
+        assert_invalid(&dbc("BO_ 1 M: 2 A", &["S : 5|12@1+ (1,0) [0|0] \"\""]), "does not fit");
+        assert_invalid(&dbc("BO_ 1 M: 2 A", &["S : 700|1@1+ (1,0) [0|0] \"\""]), "does not fit");
         // Motorola: MSB at bit 7 of byte 0 runs through byte 1.
         assert!(load(&dbc("BO_ 1 M: 2 A", &["S : 7|16@0+ (1,0) [0|0] \"\""])).is_ok());
-        assert_invalid(
-            &dbc("BO_ 1 M: 1 A", &["S : 7|16@0+ (1,0) [0|0] \"\""]),
-            "does not fit",
-        );
+        assert_invalid(&dbc("BO_ 1 M: 1 A", &["S : 7|16@0+ (1,0) [0|0] \"\""]), "does not fit");
         // MSB at bit 0 of byte 1, two bits: bit 0 of byte 1, then bit 7 of byte 2.
         assert!(load(&dbc("BO_ 1 M: 3 A", &["S : 8|2@0+ (1,0) [0|0] \"\""])).is_ok());
-        assert_invalid(
-            &dbc("BO_ 1 M: 2 A", &["S : 8|2@0+ (1,0) [0|0] \"\""]),
-            "does not fit",
-        );
+        assert_invalid(&dbc("BO_ 1 M: 2 A", &["S : 8|2@0+ (1,0) [0|0] \"\""]), "does not fit");
         // The start bit numbering a Motorola MSB in the last byte is fine...
         assert!(load(&dbc("BO_ 1 M: 8 A", &["S : 63|8@0+ (1,0) [0|0] \"\""])).is_ok());
         // ... but one with an Intel-style start (LSB of the last byte) runs off the end.
-        assert_invalid(
-            &dbc("BO_ 1 M: 8 A", &["S : 56|8@0+ (1,0) [0|0] \"\""]),
-            "does not fit",
-        );
+        assert_invalid(&dbc("BO_ 1 M: 8 A", &["S : 56|8@0+ (1,0) [0|0] \"\""]), "does not fit");
         assert!(load(&dbc("BO_ 1 M: 64 A", &["S : 504|8@1+ (1,0) [0|0] \"\""])).is_ok());
     }
 
@@ -512,10 +443,7 @@ mod tests {
             assert_eq!(load(&text).expect("valid length").messages[0].len, len);
         }
         assert_invalid(&dbc("BO_ 1 M: 65 A", &[]), "longer than 64");
-        assert_invalid(
-            &dbc("BO_ 1 M: 18446744073709551615 A", &[]),
-            "longer than 64",
-        );
+        assert_invalid(&dbc("BO_ 1 M: 18446744073709551615 A", &[]), "longer than 64");
         assert_invalid(&dbc("BO_ 1 M: 9 A", &[]), "not a valid CAN FD length");
     }
 
@@ -547,53 +475,29 @@ mod tests {
         // A standard and an extended identifier with the same number are different.
         assert!(load(&two("BO_ 1 A1: 8 A", "BO_ 2147483649 A2: 8 A")).is_ok());
         assert_invalid(
-            &dbc(
-                "BO_ 1 M: 8 A",
-                &["S : 0|8@1+ (1,0) [0|0] \"\"", "S : 8|8@1+ (1,0) [0|0] \"\""],
-            ),
+            &dbc("BO_ 1 M: 8 A", &["S : 0|8@1+ (1,0) [0|0] \"\"", "S : 8|8@1+ (1,0) [0|0] \"\""]),
             "used twice",
         );
     }
 
     #[test]
     fn overlapping_signals() {
-        let text = dbc(
-            "BO_ 1 M: 8 A",
-            &[
-                "S1 : 0|12@1+ (1,0) [0|0] \"\"",
-                "S2 : 11|4@1+ (1,0) [0|0] \"\"",
-            ],
-        );
+        let text = dbc("BO_ 1 M: 8 A", &["S1 : 0|12@1+ (1,0) [0|0] \"\"", "S2 : 11|4@1+ (1,0) [0|0] \"\""]);
         assert_invalid(&text, "S1 and S2 overlap");
         // Intel bits 0..8 and a Motorola byte at byte 1 do not overlap; at byte 0 they do.
-        let ok = [
-            "S1 : 0|8@1+ (1,0) [0|0] \"\"",
-            "S2 : 15|8@0+ (1,0) [0|0] \"\"",
-        ];
+        let ok = ["S1 : 0|8@1+ (1,0) [0|0] \"\"", "S2 : 15|8@0+ (1,0) [0|0] \"\""];
         assert!(load(&dbc("BO_ 1 M: 8 A", &ok)).is_ok());
-        let bad = [
-            "S1 : 0|1@1+ (1,0) [0|0] \"\"",
-            "S2 : 3|4@0+ (1,0) [0|0] \"\"",
-        ];
+        let bad = ["S1 : 0|1@1+ (1,0) [0|0] \"\"", "S2 : 3|4@0+ (1,0) [0|0] \"\""];
         assert_invalid(&dbc("BO_ 1 M: 8 A", &bad), "overlap");
     }
 
     #[test]
     fn unsupported_signal_kinds() {
-        let mux = [
-            "S M : 0|8@1+ (1,0) [0|0] \"\"",
-            "T m1 : 8|8@1+ (1,0) [0|0] \"\"",
-        ];
+        let mux = ["S M : 0|8@1+ (1,0) [0|0] \"\"", "T m1 : 8|8@1+ (1,0) [0|0] \"\""];
         assert_invalid(&dbc("BO_ 1 M: 8 A", &mux), "multiplexed");
-        let float = format!(
-            "{}SIG_VALTYPE_ 1 S : 1;\n",
-            dbc("BO_ 1 M: 8 A", &["S : 0|32@1- (1,0) [0|0] \"\""])
-        );
+        let float = format!("{}SIG_VALTYPE_ 1 S : 1;\n", dbc("BO_ 1 M: 8 A", &["S : 0|32@1- (1,0) [0|0] \"\""]));
         assert_invalid(&float, "IEEE float");
-        assert_invalid(
-            &dbc("BO_ 1 M: 8 A", &["S : 0|8@1+ (0,0) [0|0] \"\""]),
-            "factor",
-        );
+        assert_invalid(&dbc("BO_ 1 M: 8 A", &["S : 0|8@1+ (0,0) [0|0] \"\""]), "factor");
     }
 
     #[test]
@@ -607,14 +511,8 @@ mod tests {
         );
         let db = load(&text).expect("loads");
         let m = &db.messages[0];
-        assert_eq!(
-            (m.signals[0].min, m.signals[0].max),
-            (0.0, 18446744073709551615.0)
-        );
-        assert_eq!(
-            (m.signals[1].min, m.signals[1].max),
-            (-9223372036854775808.0, -1500.0)
-        );
+        assert_eq!((m.signals[0].min, m.signals[0].max), (0.0, 18446744073709551615.0));
+        assert_eq!((m.signals[1].min, m.signals[1].max), (-9223372036854775808.0, -1500.0));
         assert_eq!(m.signals[1].unit, "x");
     }
 
@@ -654,21 +552,9 @@ mod tests {
 
     #[test]
     fn e2e_detection() {
-        let e2e = e2e_of(&dbc(
-            "BO_ 2147484176 M: 8 A",
-            &["X : 0|8@1+ (1,0) [0|0] \"\"", CRC, COUNTER],
-        ))
-        .expect("protected");
-        assert_eq!(
-            e2e,
-            E2eDef {
-                counter_signal: 2,
-                crc_signal: 1,
-                crc_byte: 7,
-                data_id: 0x0210,
-                counter_modulus: 16
-            }
-        );
+        let e2e =
+            e2e_of(&dbc("BO_ 2147484176 M: 8 A", &["X : 0|8@1+ (1,0) [0|0] \"\"", CRC, COUNTER])).expect("protected");
+        assert_eq!(e2e, E2eDef { counter_signal: 2, crc_signal: 1, crc_byte: 7, data_id: 0x0210, counter_modulus: 16 });
         // The data ID is the low 16 bits of an extended identifier.
         let e2e = e2e_of(&dbc("BO_ 2566853172 M: 8 A", &[COUNTER, CRC])).expect("protected");
         assert_eq!(e2e.data_id, 0x1234);
@@ -683,15 +569,9 @@ mod tests {
         assert_eq!(e2e_of(&dbc("BO_ 1 M: 8 A", &[CRC])), None);
         // Counter widths 1..=15.
         let wide = "Counter : 0|15@1+ (1,0) [0|0] \"\"";
-        assert_eq!(
-            e2e_of(&dbc("BO_ 1 M: 8 A", &[wide, CRC])).map(|e| e.counter_modulus),
-            Some(32768)
-        );
+        assert_eq!(e2e_of(&dbc("BO_ 1 M: 8 A", &[wide, CRC])).map(|e| e.counter_modulus), Some(32768));
         let one = "Counter : 0|1@1+ (1,0) [0|0] \"\"";
-        assert_eq!(
-            e2e_of(&dbc("BO_ 1 M: 8 A", &[one, CRC])).map(|e| e.counter_modulus),
-            Some(2)
-        );
+        assert_eq!(e2e_of(&dbc("BO_ 1 M: 8 A", &[one, CRC])).map(|e| e.counter_modulus), Some(2));
     }
 
     #[test]
@@ -702,17 +582,9 @@ mod tests {
             (COUNTER, "CRC : 56|8@1- (1,0) [0|0] \"\"", "unsigned 8-bit"),
             (COUNTER, "CRC : 56|7@1+ (1,0) [0|0] \"\"", "unsigned 8-bit"),
             (COUNTER, "CRC : 32|16@1+ (1,0) [0|0] \"\"", "unsigned 8-bit"),
-            (
-                COUNTER,
-                "CRC : 20|8@1+ (1,0) [0|0] \"\"",
-                "exactly one byte",
-            ),
+            (COUNTER, "CRC : 20|8@1+ (1,0) [0|0] \"\"", "exactly one byte"),
             (COUNTER, "CRC : 56|8@0+ (1,0) [0|0] \"\"", "does not fit"),
-            (
-                COUNTER,
-                "CRC : 44|8@0+ (1,0) [0|0] \"\"",
-                "exactly one byte",
-            ),
+            (COUNTER, "CRC : 44|8@0+ (1,0) [0|0] \"\"", "exactly one byte"),
         ];
         for (counter, crc, needle) in cases {
             assert_invalid(&dbc("BO_ 1 M: 8 A", &[counter, crc]), needle);
@@ -724,9 +596,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("can-protocol-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("temp dir");
         let path = dir.join("cp1252.dbc");
-        let mut bytes = dbc("BO_ 1 M: 8 A", &["S : 0|8@1+ (1,0) [0|0] \"\u{b0}C\""])
-            .replace('\u{b0}', "#")
-            .into_bytes();
+        let mut bytes =
+            dbc("BO_ 1 M: 8 A", &["S : 0|8@1+ (1,0) [0|0] \"\u{b0}C\""]).replace('\u{b0}', "#").into_bytes();
         let at = bytes.iter().position(|&b| b == b'#').expect("marker");
         bytes[at] = 0xB0; // '°' in Windows-1252, invalid as UTF-8
         std::fs::write(&path, &bytes).expect("write");
@@ -740,9 +611,6 @@ mod tests {
         let path = std::path::Path::new("/nonexistent/dir/x.dbc");
         let error = Database::from_file(path).expect_err("missing");
         assert!(matches!(&error, DbcLoadError::Io { path: p, .. } if p == path));
-        assert!(
-            error.to_string().contains("/nonexistent/dir/x.dbc"),
-            "{error}"
-        );
+        assert!(error.to_string().contains("/nonexistent/dir/x.dbc"), "{error}");
     }
 }

@@ -6,10 +6,7 @@ use std::os::fd::AsRawFd;
 use std::time::{Duration, UNIX_EPOCH};
 
 use can_protocol::{CanId, Frame};
-use socketcan::{
-    CanDataFrame, CanFrame, CanSocket, EmbeddedFrame, ExtendedId, Id, Socket, SocketOptions,
-    StandardId,
-};
+use socketcan::{CanDataFrame, CanFrame, CanSocket, EmbeddedFrame, ExtendedId, Id, Socket, SocketOptions, StandardId};
 
 use super::{Bus, BusError, RxFrame};
 
@@ -51,12 +48,8 @@ fn ensure_kernel_has_can(iface: &str) -> Result<(), BusError> {
 
 fn open_error(iface: &str, err: io::Error) -> BusError {
     match err.raw_os_error() {
-        Some(libc::ENODEV) | Some(libc::ENXIO) => {
-            BusError::InterfaceNotFound { iface: iface.to_string() }
-        }
-        _ if err.kind() == io::ErrorKind::NotFound => {
-            BusError::InterfaceNotFound { iface: iface.to_string() }
-        }
+        Some(libc::ENODEV) | Some(libc::ENXIO) => BusError::InterfaceNotFound { iface: iface.to_string() },
+        _ if err.kind() == io::ErrorKind::NotFound => BusError::InterfaceNotFound { iface: iface.to_string() },
         Some(libc::EAFNOSUPPORT) => BusError::NoCanSupport { iface: iface.to_string() },
         _ => BusError::Io(err),
     }
@@ -101,10 +94,7 @@ impl Bus for SocketCanBus {
                     continue;
                 }
             };
-            let timestamp_ns = time
-                .duration_since(UNIX_EPOCH)
-                .ok()
-                .and_then(|d| i64::try_from(d.as_nanos()).ok());
+            let timestamp_ns = time.duration_since(UNIX_EPOCH).ok().and_then(|d| i64::try_from(d.as_nanos()).ok());
             match Frame::new(from_socketcan_id(data_frame.id()), data_frame.data()) {
                 Ok(frame) => return Ok(Some(RxFrame { frame, timestamp_ns })),
                 Err(_) => {
@@ -120,8 +110,8 @@ impl Bus for SocketCanBus {
             return Err(BusError::Unsupported("CAN FD frame on a classic CAN socket"));
         }
         let id = to_socketcan_id(frame.id()).ok_or(BusError::Unsupported("identifier out of range"))?;
-        let can_frame = CanDataFrame::new(id, frame.data())
-            .ok_or(BusError::Unsupported("payload longer than 8 bytes"))?;
+        let can_frame =
+            CanDataFrame::new(id, frame.data()).ok_or(BusError::Unsupported("payload longer than 8 bytes"))?;
         self.socket.write_frame(&can_frame).map_err(io_to_bus_error)
     }
 
