@@ -10,7 +10,7 @@ use crate::controller::{CascadeGains, ControllerInput, StrokeController};
 use crate::motor::{Motor, MotorModel, ShaftState};
 use crate::params::{EmaParams, ParamError};
 use crate::pde::{PdeModel, PowerDrive};
-use crate::transmission::{Transmission, TransmissionModel};
+use crate::transmission::{Coupling, Transmission, TransmissionModel};
 use crate::{LoadPort, StrokeState};
 
 /// What an actuator reports after a step.
@@ -34,6 +34,8 @@ pub struct EmaOutputs {
     pub force_n: f64,
     /// Electrical power drawn, W.
     pub electrical_power_w: f64,
+    /// Power dissipated in the transmission, W.
+    pub transmission_loss_w: f64,
     /// A controller limit was active.
     pub limited: bool,
 }
@@ -46,7 +48,7 @@ pub struct Ema {
     motor: MotorModel,
     transmission: TransmissionModel,
     shaft: ShaftState,
-    port: LoadPort,
+    coupling: Coupling,
     out: EmaOutputs,
 }
 
@@ -62,7 +64,8 @@ impl Ema {
         let motor = MotorModel::from_params(&params.motor);
         let transmission = TransmissionModel::from_params(&params.transmission);
         let ratio = transmission.ratio_rad_per_m();
-        let inertia_at_motor = motor.rotor_inertia_kg_m2() + load_mass_at_stroke_kg / (ratio * ratio);
+        let moved_mass = load_mass_at_stroke_kg + transmission.load_side_mass_kg();
+        let inertia_at_motor = motor.rotor_inertia_kg_m2() + moved_mass / (ratio * ratio);
         let gains = CascadeGains::design(&params.controller, inertia_at_motor);
         Ok(Ema {
             controller: StrokeController::new(gains, ratio, &params.controller),
@@ -70,7 +73,7 @@ impl Ema {
             motor,
             transmission,
             shaft: ShaftState::default(),
-            port: LoadPort::default(),
+            coupling: Coupling::default(),
             out: EmaOutputs::default(),
         })
     }
@@ -92,7 +95,9 @@ impl Ema {
 
     /// Start at rest at the given load position.
     pub fn reset_to(&mut self, load: StrokeState) {
-        self.shaft = self.transmission.shaft_after(self.shaft, load, 0.0);
+        // At rest, any compliance unloaded: the nut sits where the load is.
+        let ratio = self.transmission.ratio_rad_per_m();
+        self.shaft = ShaftState { angle_rad: ratio * load.stroke_m, speed_rad_s: ratio * load.stroke_rate_m_s };
         self.out.stroke_m = load.stroke_m;
         self.out.stroke_rate_m_s = load.stroke_rate_m_s;
         self.out.motor_angle_rad = self.shaft.angle_rad;
@@ -107,23 +112,43 @@ impl Ema {
         );
         let feed = self.pde.step(control.torque_demand_n_m, dt);
         let motor = self.motor.step(feed, self.shaft, dt);
-        self.port = self.transmission.load_port(motor.torque_n_m, self.motor.rotor_inertia_kg_m2(), load);
+        self.coupling = self.transmission.couple(motor.torque_n_m, self.motor.rotor_inertia_kg_m2(), self.shaft, load);
         self.out.stroke_cmd_m = stroke_cmd_m;
         self.out.torque_demand_n_m = control.torque_demand_n_m;
         self.out.motor_torque_n_m = motor.torque_n_m;
         self.out.electrical_power_w = motor.electrical_power_w;
         self.out.limited = control.limited;
-        self.port
+        self.out.transmission_loss_w = self.coupling.loss_power_w;
+        self.coupling.port
     }
 
     /// Second half: the load's stroke acceleration during the step and its motion at the end.
     pub fn complete(&mut self, stroke_accel_m_s2: f64, load_after: StrokeState, dt: f64) {
-        self.shaft = self.transmission.shaft_after(self.shaft, load_after, dt);
-        self.out.force_n = self.port.force_at(stroke_accel_m_s2);
+        let rotor_inertia = self.motor.rotor_inertia_kg_m2();
+        let torque = self.out.motor_torque_n_m;
+        self.shaft = self.transmission.advance(&self.coupling, torque, rotor_inertia, self.shaft, load_after, dt);
+        self.out.force_n = self.coupling.port.force_at(stroke_accel_m_s2);
         self.out.stroke_m = load_after.stroke_m;
         self.out.stroke_rate_m_s = load_after.stroke_rate_m_s;
         self.out.motor_angle_rad = self.shaft.angle_rad;
         self.out.motor_speed_rad_s = self.shaft.speed_rad_s;
+    }
+
+    /// Kinetic energy of the rotor, J (for a rigid screw it is also counted by the load's
+    /// solver through the reflected mass).
+    pub fn rotor_kinetic_energy_j(&self) -> f64 {
+        0.5 * self.motor.rotor_inertia_kg_m2() * self.shaft.speed_rad_s * self.shaft.speed_rad_s
+    }
+
+    /// Elastic energy stored in the transmission for the given load motion, J.
+    pub fn stored_energy_j(&self, load: StrokeState) -> f64 {
+        self.transmission.stored_energy_j(self.shaft, load)
+    }
+
+    /// Highest natural frequency the transmission adds against a load of mass `load_mass_kg`
+    /// along the stroke, rad/s (0 when rigid): the step size must resolve it.
+    pub fn highest_frequency_rad_s(&self, load_mass_kg: f64) -> f64 {
+        self.transmission.highest_frequency_rad_s(self.motor.rotor_inertia_kg_m2(), load_mass_kg)
     }
 
     /// The latest outputs.
@@ -146,9 +171,9 @@ mod tests {
                 speed_limit_rad_s: 600.0,
                 torque_limit_n_m: 15.0,
             },
-            pde: PdeParams { level: 1, current_loop_natural_frequency_rad_s: None, current_loop_damping_ratio: None },
+            pde: PdeParams { level: 1, ..Default::default() },
             motor: MotorParams { level: 1, rotor_inertia_kg_m2: 1.5e-4 },
-            transmission: TransmissionParams { level: 1, lead_m: 0.005 },
+            transmission: TransmissionParams { level: 1, lead_m: 0.005, ..Default::default() },
         }
     }
 
@@ -249,5 +274,114 @@ mod tests {
         p.pde.level = 3;
         let err = Ema::new(&p, 1.0).unwrap_err();
         assert!(err.field.starts_with("pde"), "{err}");
+    }
+
+    fn compliant(level: u8) -> EmaParams {
+        let mut p = params();
+        p.transmission = TransmissionParams {
+            level,
+            lead_m: 0.005,
+            efficiency: (level == 2).then_some(0.85),
+            stiffness_n_per_m: Some(5.0e7),
+            damping_n_s_per_m: Some(2.0e3),
+            viscous_friction_n_s_per_m: (level >= 3).then_some(500.0),
+            screw_mass_kg: (level >= 3).then_some(2.0),
+        };
+        p
+    }
+
+    /// A compliant actuator on a free mass (semi-implicit Euler, like the stand), with an
+    /// energy ledger: motor work in = kinetic + elastic energy change + losses.
+    fn energy_ledger(p: &EmaParams, load_mass: f64, dt: f64, t_end: f64) -> (f64, f64, f64) {
+        let mut ema = Ema::new(p, load_mass).unwrap();
+        let mut load = StrokeState::default();
+        ema.reset_to(load);
+        let moved = load_mass + p.transmission.screw_mass_kg.unwrap_or(0.0);
+        let mut work_in = 0.0;
+        let mut losses = 0.0;
+        let steps = (t_end / dt).round() as usize;
+        for i in 0..steps {
+            // A doublet: out 5 mm, back to -3 mm.
+            let cmd = if (i as f64) * dt < t_end / 2.0 { 0.005 } else { -0.003 };
+            let speed_before = ema.shaft.speed_rad_s;
+            let port = ema.drive(cmd, load, dt);
+            let accel = port.force_n / (moved);
+            load.stroke_rate_m_s += accel * dt;
+            load.stroke_m += load.stroke_rate_m_s * dt;
+            ema.complete(accel, load, dt);
+            let out = ema.outputs();
+            work_in += out.motor_torque_n_m * 0.5 * (speed_before + ema.shaft.speed_rad_s) * dt;
+            losses += out.transmission_loss_w * dt;
+        }
+        let kinetic = ema.rotor_kinetic_energy_j() + 0.5 * moved * load.stroke_rate_m_s.powi(2);
+        let stored = ema.stored_energy_j(load);
+        (work_in, kinetic + stored, losses)
+    }
+
+    #[test]
+    fn compliant_levels_close_their_energy_balance() {
+        for level in [2u8, 3] {
+            let (work_in, stored, losses) = energy_ledger(&compliant(level), 150.0, 1e-6, 0.4);
+            let throughput = work_in.abs().max(losses);
+            let residual = work_in - stored - losses;
+            assert!(losses > 0.0, "level {level}: no loss accounted");
+            assert!(
+                residual.abs() < 0.005 * throughput,
+                "level {level}: in {work_in} J, stored {stored} J, losses {losses} J"
+            );
+        }
+    }
+
+    #[test]
+    fn compliant_levels_still_follow_the_designed_response_at_small_amplitude() {
+        for level in [2u8, 3] {
+            let mut ema = Ema::new(&compliant(level), 150.0).unwrap();
+            let moved = 150.0 + if level >= 3 { 2.0 } else { 0.0 };
+            let mut load = StrokeState::default();
+            ema.reset_to(load);
+            let dt = 1e-5;
+            let mut worst = 0.0f64;
+            for i in 0..60_000 {
+                let port = ema.drive(0.001, load, dt);
+                let accel = port.force_n / moved;
+                load.stroke_rate_m_s += accel * dt;
+                load.stroke_m += load.stroke_rate_m_s * dt;
+                ema.complete(accel, load, dt);
+                let expected = 0.001 * closed_form_step(30.0, 0.7, 30.0, (i + 1) as f64 * dt);
+                worst = worst.max((load.stroke_m - expected).abs());
+            }
+            // The 740 rad/s transmission mode is 25x the loop: a few % of the step at most,
+            // more for level 2, whose efficiency loss lowers the loop gain while driving.
+            assert!(worst < 0.08 * 0.001, "level {level}: worst deviation {worst} m");
+            assert!((load.stroke_m - 0.001).abs() < 0.01 * 0.001, "level {level}: final {}", load.stroke_m);
+        }
+    }
+
+    /// Level 2 against a wall (the load held), torque ramped slowly: loading, the screw
+    /// drives and passes η·N·τ into the spring (deflection η·N·τ/k); unloading, the spring
+    /// drives the rotor back and holds N·τ/η (deflection N·τ/(η·k)).
+    #[test]
+    fn level_2_efficiency_acts_one_way_when_driving_and_the_other_when_driven() {
+        let p = compliant(2);
+        let mut t = TransmissionModel::from_params(&p.transmission);
+        let n = t.ratio_rad_per_m();
+        let (j, dt, eta, k) = (1.5e-4, 1e-6, 0.85, 5.0e7);
+        let wall = StrokeState::default();
+        let mut shaft = ShaftState::default();
+        let mut torque_at = |tau: f64, shaft: &mut ShaftState| {
+            let c = t.couple(tau, j, *shaft, wall);
+            *shaft = t.advance(&c, tau, j, *shaft, wall, dt);
+        };
+        let ramp = 500_000;
+        for i in 0..=ramp {
+            torque_at(0.5 * i as f64 / ramp as f64, &mut shaft);
+        }
+        let loaded = shaft.angle_rad / n;
+        assert!((loaded / (eta * n * 0.5 / k) - 1.0).abs() < 0.02, "loading: {loaded}");
+        for i in 0..=ramp {
+            torque_at(0.5 - 0.25 * i as f64 / ramp as f64, &mut shaft);
+        }
+        let unloaded = shaft.angle_rad / n;
+        assert!((unloaded / (n * 0.25 / (eta * k)) - 1.0).abs() < 0.02, "unloading: {unloaded}");
     }
 }

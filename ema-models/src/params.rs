@@ -73,7 +73,7 @@ impl ControllerParams {
 /// Power drive electronics. Level 1: the torque demand passes straight to the motor.
 /// Level 2: second-order torque dynamics set by the current loop's natural frequency
 /// and damping.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PdeParams {
     /// Fidelity level (paper section 5.3).
@@ -123,21 +123,63 @@ impl MotorParams {
     }
 }
 
-/// Mechanical power transmission (roller screw). Level 1: perfect conversion by the lead.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+/// Mechanical power transmission (roller screw), paper section 5.1.
+/// Level 1: perfect conversion by the lead (rigid). Level 2: adds a mechanical efficiency
+/// and an equivalent structural compliance (spring-damper) for the whole transmission.
+/// Level 3: removes the efficiency, adds viscous friction and the translating screw mass.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TransmissionParams {
     /// Fidelity level (paper section 5.1).
     pub level: u8,
     /// Screw lead: stroke per motor revolution, m.
     pub lead_m: f64,
+    /// Level 2: efficiency of the screw, in (0, 1] (the same driving and back-driven).
+    #[serde(default)]
+    pub efficiency: Option<f64>,
+    /// Levels 2+: stiffness of the whole transmission (screw, nut, bearings, rod ends), N/m.
+    #[serde(default)]
+    pub stiffness_n_per_m: Option<f64>,
+    /// Levels 2+: structural damping across that stiffness, N·s/m.
+    #[serde(default)]
+    pub damping_n_s_per_m: Option<f64>,
+    /// Levels 3+: viscous friction of the screw, N·s/m of nut speed.
+    #[serde(default)]
+    pub viscous_friction_n_s_per_m: Option<f64>,
+    /// Levels 3+: translating mass of the screw rod, moving with the load, kg.
+    #[serde(default)]
+    pub screw_mass_kg: Option<f64>,
 }
 
 impl TransmissionParams {
-    /// Check values.
+    /// Check values: each level needs its own fields.
     pub fn validate(&self) -> Result<(), ParamError> {
-        only_level("level", self.level, &[1])?;
-        positive("lead_m", self.lead_m)
+        only_level("level", self.level, &[1, 2, 3])?;
+        positive("lead_m", self.lead_m)?;
+        if self.level >= 2 {
+            positive("stiffness_n_per_m", required("stiffness_n_per_m", self.stiffness_n_per_m, self.level)?)?;
+            non_negative("damping_n_s_per_m", required("damping_n_s_per_m", self.damping_n_s_per_m, self.level)?)?;
+        }
+        if self.level == 2 {
+            let eta = required("efficiency", self.efficiency, 2)?;
+            if !(eta > 0.0 && eta <= 1.0) {
+                return Err(ParamError::new("efficiency", format!("must be in (0, 1], got {eta}")));
+            }
+        }
+        if self.level >= 3 {
+            let b = required("viscous_friction_n_s_per_m", self.viscous_friction_n_s_per_m, self.level)?;
+            non_negative("viscous_friction_n_s_per_m", b)?;
+            non_negative("screw_mass_kg", required("screw_mass_kg", self.screw_mass_kg, self.level)?)?;
+        }
+        Ok(())
+    }
+}
+
+pub(crate) fn non_negative(field: &str, value: f64) -> Result<(), ParamError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::new(field, format!("must be a finite number >= 0, got {value}")))
     }
 }
 

@@ -1,9 +1,18 @@
-//! Mechanical power transmission (paper section 5.1), a roller screw. Level 1:
-//! perfect conversion of torque and speed into force and velocity by the lead,
-//! `F = τ·2π/lead`, `v = ω·lead/2π`; being rigid, the rotor inertia moves with
-//! the stroke and is handed to the load's solver as reflected mass `J·(2π/lead)²`.
-//! Compliant levels (spring-damper, friction, backlash) slot in as further
-//! [`TransmissionModel`] variants with their own states.
+//! Mechanical power transmission (paper section 5.1), a roller screw of ratio
+//! `N = 2π/lead` (rad of motor per m of nut travel).
+//!
+//! - Level 1, [`RigidScrew`]: perfect conversion, `F = N·τ`, `v = ω/N`. Being rigid, the
+//!   rotor inertia moves with the stroke and is handed to the load's solver as reflected
+//!   mass `J·N²`.
+//! - Level 2, [`CompliantScrew`]: the nut moves with the rotor (`x_n = θ/N`) and drives the
+//!   load through one spring-damper standing for the whole transmission's elasticity,
+//!   `F = k·(x_n − x) + c·(v_n − v)`; the screw passes power with an efficiency η, so the
+//!   rotor sees `F/(N·η)` while it drives and `η·F/N` while it is driven back.
+//! - Level 3, [`CompliantScrew`] without η: adds viscous friction `b·v_n` at the nut and the
+//!   translating screw mass, rigidly on the load side.
+//!
+//! In the compliant levels the rotor is a state of its own, integrated here with the same
+//! semi-implicit Euler step as the load (forces from the start of the step).
 
 use std::f64::consts::TAU;
 
@@ -11,14 +20,48 @@ use crate::motor::ShaftState;
 use crate::params::TransmissionParams;
 use crate::{LoadPort, StrokeState};
 
+/// What the transmission does to both of its sides over one step (from the start-of-step state).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Coupling {
+    /// Force on the load.
+    pub port: LoadPort,
+    /// Torque the screw loads the rotor with (opposing it when it drives), N·m. Zero for a rigid
+    /// screw, whose reaction is in the load's reflected mass.
+    pub rotor_load_torque_n_m: f64,
+    /// Power dissipated in the transmission (efficiency, damping, friction), W.
+    pub loss_power_w: f64,
+}
+
 /// A transmission between the motor shaft and the load's stroke.
 pub trait Transmission {
-    /// The force offered to the load for a motor torque, given the rotor inertia.
-    fn load_port(&self, motor_torque_n_m: f64, rotor_inertia_kg_m2: f64, load: StrokeState) -> LoadPort;
-    /// Rotor motion once the load's motion over the step is known.
-    fn shaft_after(&mut self, shaft: ShaftState, load: StrokeState, dt: f64) -> ShaftState;
+    /// Forces on both sides for the start-of-step state.
+    fn couple(&self, motor_torque_n_m: f64, rotor_inertia_kg_m2: f64, shaft: ShaftState, load: StrokeState)
+        -> Coupling;
+    /// The rotor's motion at the end of the step, once the load's is known.
+    fn advance(
+        &mut self,
+        coupling: &Coupling,
+        motor_torque_n_m: f64,
+        rotor_inertia_kg_m2: f64,
+        shaft: ShaftState,
+        load_after: StrokeState,
+        dt: f64,
+    ) -> ShaftState;
     /// Motor rad per m of stroke.
     fn ratio_rad_per_m(&self) -> f64;
+    /// Elastic energy stored in the transmission, J.
+    fn stored_energy_j(&self, _shaft: ShaftState, _load: StrokeState) -> f64 {
+        0.0
+    }
+    /// Mass that moves rigidly with the stroke besides any reflected rotor inertia, kg.
+    fn load_side_mass_kg(&self) -> f64 {
+        0.0
+    }
+    /// Highest natural frequency the transmission adds for a rotor of inertia `j` and a load
+    /// of mass `m` along the stroke, rad/s (0 for a rigid screw).
+    fn highest_frequency_rad_s(&self, _rotor_inertia_kg_m2: f64, _load_mass_kg: f64) -> f64 {
+        0.0
+    }
 }
 
 /// Level 1: a rigid, lossless screw.
@@ -35,17 +78,35 @@ impl RigidScrew {
 }
 
 impl Transmission for RigidScrew {
-    fn load_port(&self, motor_torque_n_m: f64, rotor_inertia_kg_m2: f64, _load: StrokeState) -> LoadPort {
-        LoadPort {
-            force_n: self.ratio_rad_per_m * motor_torque_n_m,
-            rigid_mass_kg: rotor_inertia_kg_m2 * self.ratio_rad_per_m * self.ratio_rad_per_m,
+    fn couple(
+        &self,
+        motor_torque_n_m: f64,
+        rotor_inertia_kg_m2: f64,
+        _shaft: ShaftState,
+        _load: StrokeState,
+    ) -> Coupling {
+        Coupling {
+            port: LoadPort {
+                force_n: self.ratio_rad_per_m * motor_torque_n_m,
+                rigid_mass_kg: rotor_inertia_kg_m2 * self.ratio_rad_per_m * self.ratio_rad_per_m,
+            },
+            rotor_load_torque_n_m: 0.0,
+            loss_power_w: 0.0,
         }
     }
 
-    fn shaft_after(&mut self, _shaft: ShaftState, load: StrokeState, _dt: f64) -> ShaftState {
+    fn advance(
+        &mut self,
+        _: &Coupling,
+        _: f64,
+        _: f64,
+        _shaft: ShaftState,
+        load_after: StrokeState,
+        _dt: f64,
+    ) -> ShaftState {
         ShaftState {
-            angle_rad: self.ratio_rad_per_m * load.stroke_m,
-            speed_rad_s: self.ratio_rad_per_m * load.stroke_rate_m_s,
+            angle_rad: self.ratio_rad_per_m * load_after.stroke_m,
+            speed_rad_s: self.ratio_rad_per_m * load_after.stroke_rate_m_s,
         }
     }
 
@@ -54,38 +115,168 @@ impl Transmission for RigidScrew {
     }
 }
 
+/// Levels 2 and 3: a screw with an equivalent compliance, and either an efficiency (level 2)
+/// or viscous friction and a screw mass (level 3).
+#[derive(Clone, Copy, Debug)]
+pub struct CompliantScrew {
+    ratio_rad_per_m: f64,
+    stiffness_n_per_m: f64,
+    damping_n_s_per_m: f64,
+    efficiency: f64,
+    viscous_n_s_per_m: f64,
+    screw_mass_kg: f64,
+}
+
+impl CompliantScrew {
+    /// From a validated level-2 or level-3 record.
+    pub fn from_params(p: &TransmissionParams) -> Self {
+        let level3 = p.level >= 3;
+        CompliantScrew {
+            ratio_rad_per_m: TAU / p.lead_m,
+            stiffness_n_per_m: p.stiffness_n_per_m.unwrap_or(0.0),
+            damping_n_s_per_m: p.damping_n_s_per_m.unwrap_or(0.0),
+            efficiency: if level3 { 1.0 } else { p.efficiency.unwrap_or(1.0) },
+            viscous_n_s_per_m: if level3 { p.viscous_friction_n_s_per_m.unwrap_or(0.0) } else { 0.0 },
+            screw_mass_kg: if level3 { p.screw_mass_kg.unwrap_or(0.0) } else { 0.0 },
+        }
+    }
+
+    /// Elastic deflection (nut minus load) and its rate.
+    fn deflection(&self, shaft: ShaftState, load: StrokeState) -> (f64, f64) {
+        (
+            shaft.angle_rad / self.ratio_rad_per_m - load.stroke_m,
+            shaft.speed_rad_s / self.ratio_rad_per_m - load.stroke_rate_m_s,
+        )
+    }
+}
+
+impl Transmission for CompliantScrew {
+    fn couple(&self, _motor_torque_n_m: f64, _rotor_inertia: f64, shaft: ShaftState, load: StrokeState) -> Coupling {
+        let n = self.ratio_rad_per_m;
+        let (deflection, deflection_rate) = self.deflection(shaft, load);
+        let spring_force = self.stiffness_n_per_m * deflection + self.damping_n_s_per_m * deflection_rate;
+        let nut_speed = shaft.speed_rad_s / n;
+        // Power into the spring from the nut side: positive while the motor drives the load.
+        let screw_power = spring_force * nut_speed;
+        let (screw_torque, efficiency_loss) = if screw_power >= 0.0 {
+            (spring_force / (n * self.efficiency), screw_power * (1.0 / self.efficiency - 1.0))
+        } else {
+            (spring_force * self.efficiency / n, -screw_power * (1.0 - self.efficiency))
+        };
+        let viscous_force = self.viscous_n_s_per_m * nut_speed;
+        Coupling {
+            port: LoadPort { force_n: spring_force, rigid_mass_kg: self.screw_mass_kg },
+            rotor_load_torque_n_m: screw_torque + viscous_force / n,
+            loss_power_w: efficiency_loss
+                + self.damping_n_s_per_m * deflection_rate * deflection_rate
+                + viscous_force * nut_speed,
+        }
+    }
+
+    fn advance(
+        &mut self,
+        coupling: &Coupling,
+        motor_torque_n_m: f64,
+        rotor_inertia_kg_m2: f64,
+        shaft: ShaftState,
+        _load_after: StrokeState,
+        dt: f64,
+    ) -> ShaftState {
+        let speed = shaft.speed_rad_s + (motor_torque_n_m - coupling.rotor_load_torque_n_m) / rotor_inertia_kg_m2 * dt;
+        ShaftState { angle_rad: shaft.angle_rad + speed * dt, speed_rad_s: speed }
+    }
+
+    fn ratio_rad_per_m(&self) -> f64 {
+        self.ratio_rad_per_m
+    }
+
+    fn stored_energy_j(&self, shaft: ShaftState, load: StrokeState) -> f64 {
+        let (deflection, _) = self.deflection(shaft, load);
+        0.5 * self.stiffness_n_per_m * deflection * deflection
+    }
+
+    fn load_side_mass_kg(&self) -> f64 {
+        self.screw_mass_kg
+    }
+
+    fn highest_frequency_rad_s(&self, rotor_inertia_kg_m2: f64, load_mass_kg: f64) -> f64 {
+        // Two masses on the spring: the rotor reflected to the nut, J·N², and the load.
+        let rotor_mass = rotor_inertia_kg_m2 * self.ratio_rad_per_m * self.ratio_rad_per_m;
+        let load_mass = load_mass_kg + self.screw_mass_kg;
+        (self.stiffness_n_per_m * (1.0 / rotor_mass + 1.0 / load_mass.max(f64::MIN_POSITIVE))).sqrt()
+    }
+}
+
 /// The transmission chosen by the configuration.
 #[derive(Clone, Copy, Debug)]
 pub enum TransmissionModel {
     /// Level 1.
     Rigid(RigidScrew),
+    /// Levels 2 and 3.
+    Compliant(CompliantScrew),
 }
 
 impl TransmissionModel {
     /// The model for a validated parameter record.
     pub fn from_params(params: &TransmissionParams) -> Self {
-        // Level 1 is the only one so far (validation refuses others).
-        TransmissionModel::Rigid(RigidScrew::new(params.lead_m))
+        match params.level {
+            1 => TransmissionModel::Rigid(RigidScrew::new(params.lead_m)),
+            _ => TransmissionModel::Compliant(CompliantScrew::from_params(params)),
+        }
+    }
+
+    fn inner(&self) -> &dyn Transmission {
+        match self {
+            TransmissionModel::Rigid(t) => t,
+            TransmissionModel::Compliant(t) => t,
+        }
     }
 }
 
 impl Transmission for TransmissionModel {
-    fn load_port(&self, motor_torque_n_m: f64, rotor_inertia_kg_m2: f64, load: StrokeState) -> LoadPort {
-        match self {
-            TransmissionModel::Rigid(t) => t.load_port(motor_torque_n_m, rotor_inertia_kg_m2, load),
-        }
+    fn couple(
+        &self,
+        motor_torque_n_m: f64,
+        rotor_inertia_kg_m2: f64,
+        shaft: ShaftState,
+        load: StrokeState,
+    ) -> Coupling {
+        self.inner().couple(motor_torque_n_m, rotor_inertia_kg_m2, shaft, load)
     }
 
-    fn shaft_after(&mut self, shaft: ShaftState, load: StrokeState, dt: f64) -> ShaftState {
+    fn advance(
+        &mut self,
+        coupling: &Coupling,
+        motor_torque_n_m: f64,
+        rotor_inertia_kg_m2: f64,
+        shaft: ShaftState,
+        load_after: StrokeState,
+        dt: f64,
+    ) -> ShaftState {
         match self {
-            TransmissionModel::Rigid(t) => t.shaft_after(shaft, load, dt),
+            TransmissionModel::Rigid(t) => {
+                t.advance(coupling, motor_torque_n_m, rotor_inertia_kg_m2, shaft, load_after, dt)
+            }
+            TransmissionModel::Compliant(t) => {
+                t.advance(coupling, motor_torque_n_m, rotor_inertia_kg_m2, shaft, load_after, dt)
+            }
         }
     }
 
     fn ratio_rad_per_m(&self) -> f64 {
-        match self {
-            TransmissionModel::Rigid(t) => t.ratio_rad_per_m(),
-        }
+        self.inner().ratio_rad_per_m()
+    }
+
+    fn stored_energy_j(&self, shaft: ShaftState, load: StrokeState) -> f64 {
+        self.inner().stored_energy_j(shaft, load)
+    }
+
+    fn load_side_mass_kg(&self) -> f64 {
+        self.inner().load_side_mass_kg()
+    }
+
+    fn highest_frequency_rad_s(&self, rotor_inertia_kg_m2: f64, load_mass_kg: f64) -> f64 {
+        self.inner().highest_frequency_rad_s(rotor_inertia_kg_m2, load_mass_kg)
     }
 }
 
@@ -97,7 +288,7 @@ mod tests {
     #[test]
     fn level_1_force_is_torque_times_two_pi_over_lead() {
         let screw = RigidScrew::new(0.005);
-        let port = screw.load_port(2.0, 1.5e-4, StrokeState::default());
+        let port = screw.couple(2.0, 1.5e-4, ShaftState::default(), StrokeState::default()).port;
         assert!((port.force_n - 2.0 * 2.0 * std::f64::consts::PI / 0.005).abs() < 1e-9);
         assert!((port.force_n - 2_513.274_122_871_834_6).abs() < 1e-9);
         assert!((port.rigid_mass_kg - 1.5e-4 * (2.0 * std::f64::consts::PI / 0.005f64).powi(2)).abs() < 1e-9);
@@ -106,8 +297,8 @@ mod tests {
     #[test]
     fn rigid_shaft_follows_the_stroke() {
         let mut screw = RigidScrew::new(0.01);
-        let shaft =
-            screw.shaft_after(ShaftState::default(), StrokeState { stroke_m: 0.01, stroke_rate_m_s: 0.02 }, 1e-4);
+        let load = StrokeState { stroke_m: 0.01, stroke_rate_m_s: 0.02 };
+        let shaft = screw.advance(&Coupling::default(), 0.0, 1.5e-4, ShaftState::default(), load, 1e-4);
         assert!((shaft.angle_rad - TAU).abs() < 1e-12);
         assert!((shaft.speed_rad_s - 2.0 * TAU).abs() < 1e-12);
     }

@@ -128,6 +128,7 @@ struct RunPlan {
     sync_timeout: Duration,
     database: Database,
     dbc_name: String,
+    config_name: String,
 }
 
 fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
@@ -167,6 +168,10 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
         sync_timeout: Duration::from_secs_f64(sync_timeout_s),
         database,
         dbc_name,
+        config_name: args
+            .config
+            .as_ref()
+            .map_or(crate::config::DEFAULT_CONFIG_NAME.to_string(), |p| p.display().to_string()),
         config,
     })
 }
@@ -176,8 +181,24 @@ fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
     let protocol = BenchProtocol::new(plan.database.clone(), c.loop_.period_s, c.bus.max_counter_jump)
         .map_err(|source| AppError::Protocol { path: plan.dbc_name.clone(), source })?;
     let stand = TestStand::new(&c.stand, &c.actuator).map_err(|e| {
-        AppError::Config(ConfigError::Key { file: "configuration".into(), key: e.field, reason: e.reason })
+        AppError::Config(ConfigError::Key { file: plan.config_name.clone(), key: e.field, reason: e.reason })
     })?;
+    let step_s = c.loop_.period_s / f64::from(c.loop_.substeps);
+    let (max_step_s, limited_by) = stand.max_step_s();
+    if step_s > max_step_s {
+        let needed = (c.loop_.period_s / max_step_s).ceil();
+        return Err(AppError::Config(ConfigError::Key {
+            file: plan.config_name.clone(),
+            key: "loop.substeps".into(),
+            reason: format!(
+                "a physics step of {:.1} us is too large for {limited_by}: the largest step allowed is {:.1} us \
+                 (substeps >= {needed} at period {} s)",
+                step_s * 1e6,
+                max_step_s * 1e6,
+                c.loop_.period_s
+            ),
+        }));
+    }
     Ok(TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps))
 }
 

@@ -212,6 +212,30 @@ impl TestStand {
         Ok(stand)
     }
 
+    /// Largest physics step that resolves the stand's stiffest mode, s, with the name of
+    /// what sets it. Semi-implicit Euler is stable up to ω·dt = 2; we ask ω·dt ≤ 0.2, where
+    /// its frequency error is below 0.2% (error ≈ (ω·dt)²/24).
+    pub fn max_step_s(&self) -> (f64, String) {
+        const OMEGA_DT: f64 = 0.2;
+        let zero = Vector2::zeros();
+        let mass_matrix = angular_jacobian(zero).transpose() * self.inertia * angular_jacobian(zero);
+        let inv = mass_matrix.try_inverse().unwrap_or_else(Matrix2::identity);
+        let stop_inertia = mass_matrix[(0, 0)].min(mass_matrix[(1, 1)]);
+        let mut worst = (
+            OMEGA_DT / (self.hard_stop.stiffness_n_m_per_rad / stop_inertia).sqrt(),
+            "the gimbal hard stops".to_string(),
+        );
+        for (k, ema) in self.emas.iter().enumerate() {
+            let jac = self.kin[k].jacobian;
+            let load_mass = 1.0 / (jac * inv * jac.transpose())[0];
+            let omega = ema.highest_frequency_rad_s(load_mass);
+            if omega > 0.0 && OMEGA_DT / omega < worst.0 {
+                worst = (OMEGA_DT / omega, format!("actuator[{k}]'s transmission ({omega:.0} rad/s mode)"));
+            }
+        }
+        worst
+    }
+
     /// Back to rest at zero deflection.
     pub fn reset(&mut self) {
         self.q = Vector2::zeros();

@@ -66,3 +66,32 @@ fn a_ten_second_realtime_run_prints_its_timing() {
     assert!(out.contains("overruns "), "{out}");
     assert!(out.contains("0 bad CRC") && out.contains("0 E2E errors"), "{out}");
 }
+
+/// A compliant screw (level 2, k = 5e7 N/m) adds a mode at ω = √(k·(1/(J·N²) + 1/m)),
+/// J·N² = 1.5e-4·(2π/5 mm)² = 236.9 kg, m = 30 kg·m²/(0.45 m)² = 148.1 kg: 740.7 rad/s.
+/// A 1 ms step cannot resolve it; the error gives the largest step, 0.2/ω = 270 µs.
+#[test]
+fn a_step_too_large_for_the_chosen_levels_is_refused_with_the_largest_allowed() {
+    let dir = std::env::temp_dir().join(format!("tvc-hil-step-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("stiff.toml");
+    let text = vehicle_loop::config::DEFAULT_CONFIG_TOML.replacen("substeps = 10", "substeps = 1", 1).replace(
+        "level = 1                        # rigid, lossless roller screw",
+        "level = 2\nefficiency = 0.85\nstiffness_n_per_m = 5.0e7\ndamping_n_s_per_m = 2.0e3",
+    );
+    std::fs::write(&path, text).unwrap();
+    let (code, _, err) = run(&["run", "--config", path.to_str().unwrap(), "--duration", "0.01"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("loop.substeps") && err.contains("actuator[0]"), "{err}");
+    let allowed: f64 =
+        err.split("largest step allowed is ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let omega =
+        (5.0e7f64 * (1.0 / (1.5e-4 * (std::f64::consts::TAU / 0.005f64).powi(2)) + 0.45f64.powi(2) / 30.0)).sqrt();
+    assert!((allowed / (0.2 / omega * 1e6) - 1.0).abs() < 0.01, "{allowed} us vs {}", 0.2 / omega * 1e6);
+    // The same actuator at the default 100 us step runs.
+    let ok = std::fs::read_to_string(&path).unwrap().replacen("substeps = 1", "substeps = 10", 1);
+    std::fs::write(&path, ok).unwrap();
+    let (code, out, err) = run(&["run", "--config", path.to_str().unwrap(), "--clock", "stepped", "--duration", "0.5"]);
+    assert_eq!(code, 0, "{out}{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
