@@ -128,6 +128,7 @@ impl Ema {
         let torque = self.out.motor_torque_n_m;
         self.shaft = self.transmission.advance(&self.coupling, torque, rotor_inertia, self.shaft, load_after, dt);
         self.out.force_n = self.coupling.port.force_at(stroke_accel_m_s2);
+        self.out.transmission_loss_w = self.coupling.loss_power_w + self.transmission.last_step_extra_loss_j() / dt;
         self.out.stroke_m = load_after.stroke_m;
         self.out.stroke_rate_m_s = load_after.stroke_rate_m_s;
         self.out.motor_angle_rad = self.shaft.angle_rad;
@@ -286,6 +287,9 @@ mod tests {
             damping_n_s_per_m: Some(2.0e3),
             viscous_friction_n_s_per_m: (level >= 3).then_some(500.0),
             screw_mass_kg: (level >= 3).then_some(2.0),
+            coulomb_friction_n: (level >= 4).then_some(200.0),
+            breakaway_friction_n: (level >= 4).then_some(300.0),
+            stribeck_velocity_m_s: (level >= 4).then_some(0.002),
         };
         p
     }
@@ -320,7 +324,7 @@ mod tests {
 
     #[test]
     fn compliant_levels_close_their_energy_balance() {
-        for level in [2u8, 3] {
+        for level in [2u8, 3, 4] {
             let (work_in, stored, losses) = energy_ledger(&compliant(level), 150.0, 1e-6, 0.4);
             let throughput = work_in.abs().max(losses);
             let residual = work_in - stored - losses;
@@ -383,5 +387,46 @@ mod tests {
         }
         let unloaded = shaft.angle_rad / n;
         assert!((unloaded / (n * 0.25 / (eta * k)) - 1.0).abs() < 0.02, "unloading: {unloaded}");
+    }
+
+    /// Level 4 on a free 150 kg load, motor torque ramped from zero: the nut does not move
+    /// at all (no creep) until N·τ reaches the breakaway force, then it slides.
+    #[test]
+    fn level_4_sticks_exactly_until_the_breakaway_force() {
+        let p = compliant(4);
+        let mut t = TransmissionModel::from_params(&p.transmission);
+        let n = t.ratio_rad_per_m();
+        let (j, dt) = (1.5e-4, 1e-6);
+        let mut shaft = ShaftState::default();
+        let load = StrokeState::default();
+        let ramp_rate = 1.0; // N·m/s: slow against every time constant here
+        let mut breakaway_torque = None;
+        for i in 0..1_000_000 {
+            let tau = ramp_rate * i as f64 * dt;
+            let c = t.couple(tau, j, shaft, load);
+            shaft = t.advance(&c, tau, j, shaft, load, dt);
+            if shaft.speed_rad_s != 0.0 {
+                breakaway_torque = Some(tau);
+                break;
+            }
+            assert_eq!(shaft.angle_rad, 0.0, "crept at τ = {tau}");
+        }
+        let expected = 300.0 / n;
+        let got = breakaway_torque.expect("never broke away");
+        assert!((got / expected - 1.0).abs() < 0.001, "{got} vs {expected} N·m");
+    }
+
+    #[test]
+    fn level_4_holds_a_load_below_breakaway_for_good() {
+        let p = compliant(4);
+        let mut t = TransmissionModel::from_params(&p.transmission);
+        let n = t.ratio_rad_per_m();
+        let tau = 0.95 * 300.0 / n;
+        let mut shaft = ShaftState::default();
+        for _ in 0..200_000 {
+            let c = t.couple(tau, 1.5e-4, shaft, StrokeState::default());
+            shaft = t.advance(&c, tau, 1.5e-4, shaft, StrokeState::default(), 1e-5);
+        }
+        assert_eq!(shaft, ShaftState::default());
     }
 }

@@ -127,6 +127,7 @@ impl MotorParams {
 /// Level 1: perfect conversion by the lead (rigid). Level 2: adds a mechanical efficiency
 /// and an equivalent structural compliance (spring-damper) for the whole transmission.
 /// Level 3: removes the efficiency, adds viscous friction and the translating screw mass.
+/// Level 4: adds Coulomb and Stribeck friction with true stiction.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TransmissionParams {
@@ -149,12 +150,22 @@ pub struct TransmissionParams {
     /// Levels 3+: translating mass of the screw rod, moving with the load, kg.
     #[serde(default)]
     pub screw_mass_kg: Option<f64>,
+    /// Levels 4+: Coulomb (sliding) friction force at the nut, N.
+    #[serde(default)]
+    pub coulomb_friction_n: Option<f64>,
+    /// Levels 4+: breakaway (static, Stribeck peak) friction force, N (at least the Coulomb force).
+    #[serde(default)]
+    pub breakaway_friction_n: Option<f64>,
+    /// Levels 4+: Stribeck velocity, where the friction has fallen 1/e of the way from
+    /// breakaway to Coulomb, m/s of nut speed.
+    #[serde(default)]
+    pub stribeck_velocity_m_s: Option<f64>,
 }
 
 impl TransmissionParams {
     /// Check values: each level needs its own fields.
     pub fn validate(&self) -> Result<(), ParamError> {
-        only_level("level", self.level, &[1, 2, 3])?;
+        only_level("level", self.level, &[1, 2, 3, 4])?;
         positive("lead_m", self.lead_m)?;
         if self.level >= 2 {
             positive("stiffness_n_per_m", required("stiffness_n_per_m", self.stiffness_n_per_m, self.level)?)?;
@@ -170,6 +181,21 @@ impl TransmissionParams {
             let b = required("viscous_friction_n_s_per_m", self.viscous_friction_n_s_per_m, self.level)?;
             non_negative("viscous_friction_n_s_per_m", b)?;
             non_negative("screw_mass_kg", required("screw_mass_kg", self.screw_mass_kg, self.level)?)?;
+        }
+        if self.level >= 4 {
+            let coulomb = required("coulomb_friction_n", self.coulomb_friction_n, self.level)?;
+            non_negative("coulomb_friction_n", coulomb)?;
+            let breakaway = required("breakaway_friction_n", self.breakaway_friction_n, self.level)?;
+            if !(breakaway.is_finite() && breakaway >= coulomb) {
+                return Err(ParamError::new(
+                    "breakaway_friction_n",
+                    format!("must be finite and >= coulomb_friction_n ({coulomb}), got {breakaway}"),
+                ));
+            }
+            positive(
+                "stribeck_velocity_m_s",
+                required("stribeck_velocity_m_s", self.stribeck_velocity_m_s, self.level)?,
+            )?;
         }
         Ok(())
     }

@@ -10,6 +10,11 @@
 //!   rotor sees `F/(N·η)` while it drives and `η·F/N` while it is driven back.
 //! - Level 3, [`CompliantScrew`] without η: adds viscous friction `b·v_n` at the nut and the
 //!   translating screw mass, rigidly on the load side.
+//! - Level 4: adds Coulomb and Stribeck friction at the nut,
+//!   `F_f(v) = F_C + (F_S − F_C)·exp(−(|v|/v_S)²)` against the motion, with true stiction:
+//!   a nut at rest stays exactly at rest while the net force on it is below the breakaway
+//!   force `F_S`, and a nut whose speed would change sign within a step stops and sticks
+//!   (stuck and sliding phases, as Modelica's `BearingFriction`), so nothing creeps.
 //!
 //! In the compliant levels the rotor is a state of its own, integrated here with the same
 //! semi-implicit Euler step as the load (forces from the start of the step).
@@ -51,6 +56,11 @@ pub trait Transmission {
     fn ratio_rad_per_m(&self) -> f64;
     /// Elastic energy stored in the transmission, J.
     fn stored_energy_j(&self, _shaft: ShaftState, _load: StrokeState) -> f64 {
+        0.0
+    }
+    /// Energy dissipated by the last [`Transmission::advance`] beyond the coupling's loss
+    /// power (a stick event's kinetic energy), J.
+    fn last_step_extra_loss_j(&self) -> f64 {
         0.0
     }
     /// Mass that moves rigidly with the stroke besides any reflected rotor inertia, kg.
@@ -115,8 +125,8 @@ impl Transmission for RigidScrew {
     }
 }
 
-/// Levels 2 and 3: a screw with an equivalent compliance, and either an efficiency (level 2)
-/// or viscous friction and a screw mass (level 3).
+/// Levels 2 to 4: a screw with an equivalent compliance, and either an efficiency (level 2)
+/// or viscous friction and a screw mass (level 3), plus dry friction with stiction (level 4).
 #[derive(Clone, Copy, Debug)]
 pub struct CompliantScrew {
     ratio_rad_per_m: f64,
@@ -125,6 +135,11 @@ pub struct CompliantScrew {
     efficiency: f64,
     viscous_n_s_per_m: f64,
     screw_mass_kg: f64,
+    coulomb_n: f64,
+    breakaway_n: f64,
+    stribeck_velocity_m_s: f64,
+    /// Kinetic energy removed by the last step's stick event, J (friction work).
+    stick_loss_j: f64,
 }
 
 impl CompliantScrew {
@@ -138,7 +153,21 @@ impl CompliantScrew {
             efficiency: if level3 { 1.0 } else { p.efficiency.unwrap_or(1.0) },
             viscous_n_s_per_m: if level3 { p.viscous_friction_n_s_per_m.unwrap_or(0.0) } else { 0.0 },
             screw_mass_kg: if level3 { p.screw_mass_kg.unwrap_or(0.0) } else { 0.0 },
+            coulomb_n: p.coulomb_friction_n.unwrap_or(0.0),
+            breakaway_n: p.breakaway_friction_n.unwrap_or(0.0),
+            stribeck_velocity_m_s: p.stribeck_velocity_m_s.unwrap_or(1.0),
+            stick_loss_j: 0.0,
         }
+    }
+
+    /// Sliding friction force at nut speed `v` (magnitude), N.
+    fn sliding_friction_n(&self, nut_speed_m_s: f64) -> f64 {
+        let r = nut_speed_m_s / self.stribeck_velocity_m_s;
+        self.coulomb_n + (self.breakaway_n - self.coulomb_n) * (-r * r).exp()
+    }
+
+    fn has_dry_friction(&self) -> bool {
+        self.breakaway_n > 0.0
     }
 
     /// Elastic deflection (nut minus load) and its rate.
@@ -151,7 +180,7 @@ impl CompliantScrew {
 }
 
 impl Transmission for CompliantScrew {
-    fn couple(&self, _motor_torque_n_m: f64, _rotor_inertia: f64, shaft: ShaftState, load: StrokeState) -> Coupling {
+    fn couple(&self, motor_torque_n_m: f64, _rotor_inertia: f64, shaft: ShaftState, load: StrokeState) -> Coupling {
         let n = self.ratio_rad_per_m;
         let (deflection, deflection_rate) = self.deflection(shaft, load);
         let spring_force = self.stiffness_n_per_m * deflection + self.damping_n_s_per_m * deflection_rate;
@@ -164,12 +193,30 @@ impl Transmission for CompliantScrew {
             (spring_force * self.efficiency / n, -screw_power * (1.0 - self.efficiency))
         };
         let viscous_force = self.viscous_n_s_per_m * nut_speed;
+        let mut rotor_load = screw_torque + viscous_force / n;
+        let mut friction_loss = 0.0;
+        if self.has_dry_friction() {
+            if shaft.speed_rad_s == 0.0 {
+                // Stuck: friction holds whatever the net torque is, up to breakaway.
+                let net = motor_torque_n_m - rotor_load;
+                if net.abs() <= self.breakaway_n / n {
+                    rotor_load = motor_torque_n_m;
+                } else {
+                    rotor_load += net.signum() * self.breakaway_n / n;
+                }
+            } else {
+                let friction = self.sliding_friction_n(nut_speed.abs());
+                rotor_load += shaft.speed_rad_s.signum() * friction / n;
+                friction_loss = friction * nut_speed.abs();
+            }
+        }
         Coupling {
             port: LoadPort { force_n: spring_force, rigid_mass_kg: self.screw_mass_kg },
-            rotor_load_torque_n_m: screw_torque + viscous_force / n,
+            rotor_load_torque_n_m: rotor_load,
             loss_power_w: efficiency_loss
                 + self.damping_n_s_per_m * deflection_rate * deflection_rate
-                + viscous_force * nut_speed,
+                + viscous_force * nut_speed
+                + friction_loss,
         }
     }
 
@@ -182,7 +229,14 @@ impl Transmission for CompliantScrew {
         _load_after: StrokeState,
         dt: f64,
     ) -> ShaftState {
-        let speed = shaft.speed_rad_s + (motor_torque_n_m - coupling.rotor_load_torque_n_m) / rotor_inertia_kg_m2 * dt;
+        let mut speed =
+            shaft.speed_rad_s + (motor_torque_n_m - coupling.rotor_load_torque_n_m) / rotor_inertia_kg_m2 * dt;
+        self.stick_loss_j = 0.0;
+        if self.has_dry_friction() && shaft.speed_rad_s != 0.0 && speed * shaft.speed_rad_s <= 0.0 {
+            // Friction cannot reverse the motion: the nut stops within the step and sticks.
+            self.stick_loss_j = 0.5 * rotor_inertia_kg_m2 * speed * speed;
+            speed = 0.0;
+        }
         ShaftState { angle_rad: shaft.angle_rad + speed * dt, speed_rad_s: speed }
     }
 
@@ -199,6 +253,10 @@ impl Transmission for CompliantScrew {
         self.screw_mass_kg
     }
 
+    fn last_step_extra_loss_j(&self) -> f64 {
+        self.stick_loss_j
+    }
+
     fn highest_frequency_rad_s(&self, rotor_inertia_kg_m2: f64, load_mass_kg: f64) -> f64 {
         // Two masses on the spring: the rotor reflected to the nut, J·N², and the load.
         let rotor_mass = rotor_inertia_kg_m2 * self.ratio_rad_per_m * self.ratio_rad_per_m;
@@ -212,7 +270,7 @@ impl Transmission for CompliantScrew {
 pub enum TransmissionModel {
     /// Level 1.
     Rigid(RigidScrew),
-    /// Levels 2 and 3.
+    /// Levels 2 to 4.
     Compliant(CompliantScrew),
 }
 
@@ -273,6 +331,10 @@ impl Transmission for TransmissionModel {
 
     fn load_side_mass_kg(&self) -> f64 {
         self.inner().load_side_mass_kg()
+    }
+
+    fn last_step_extra_loss_j(&self) -> f64 {
+        self.inner().last_step_extra_loss_j()
     }
 
     fn highest_frequency_rad_s(&self, rotor_inertia_kg_m2: f64, load_mass_kg: f64) -> f64 {
