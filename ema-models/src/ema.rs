@@ -290,6 +290,10 @@ mod tests {
             coulomb_friction_n: (level >= 4).then_some(200.0),
             breakaway_friction_n: (level >= 4).then_some(300.0),
             stribeck_velocity_m_s: (level >= 4).then_some(0.002),
+            efficiency_direct: (level >= 5).then_some(0.9),
+            efficiency_back: (level >= 5).then_some(0.8),
+            backlash_m: (level >= 6).then_some(30e-6),
+            preload_stiffness_n_per_m: (level >= 6).then_some(1.0e6),
         };
         p
     }
@@ -324,7 +328,7 @@ mod tests {
 
     #[test]
     fn compliant_levels_close_their_energy_balance() {
-        for level in [2u8, 3, 4] {
+        for level in [2u8, 3, 4, 5, 6] {
             let (work_in, stored, losses) = energy_ledger(&compliant(level), 150.0, 1e-6, 0.4);
             let throughput = work_in.abs().max(losses);
             let residual = work_in - stored - losses;
@@ -428,5 +432,61 @@ mod tests {
             shaft = t.advance(&c, tau, 1.5e-4, shaft, StrokeState::default(), 1e-5);
         }
         assert_eq!(shaft, ShaftState::default());
+    }
+
+    /// Level 5 without dry friction, slow ramps against a wall: the spring carries η_d·N·τ
+    /// while the motor drives and N·τ/η_b while the load drives it back.
+    #[test]
+    fn level_5_has_distinct_direct_and_back_driving_efficiencies() {
+        let mut p = compliant(5);
+        p.transmission.coulomb_friction_n = Some(0.0);
+        p.transmission.breakaway_friction_n = Some(0.0);
+        let mut t = TransmissionModel::from_params(&p.transmission);
+        let n = t.ratio_rad_per_m();
+        let (j, dt, k) = (1.5e-4, 1e-6, 5.0e7);
+        let wall = StrokeState::default();
+        let mut shaft = ShaftState::default();
+        let ramp = 500_000;
+        for i in 0..=ramp {
+            let tau = 0.5 * i as f64 / ramp as f64;
+            let c = t.couple(tau, j, shaft, wall);
+            shaft = t.advance(&c, tau, j, shaft, wall, dt);
+        }
+        let loaded = shaft.angle_rad / n;
+        assert!((loaded / (0.9 * n * 0.5 / k) - 1.0).abs() < 0.02, "loading: {loaded}");
+        for i in 0..=ramp {
+            let tau = 0.5 - 0.25 * i as f64 / ramp as f64;
+            let c = t.couple(tau, j, shaft, wall);
+            shaft = t.advance(&c, tau, j, shaft, wall, dt);
+        }
+        let unloaded = shaft.angle_rad / n;
+        assert!((unloaded / (n * 0.25 / (0.8 * k)) - 1.0).abs() < 0.02, "unloading: {unloaded}");
+    }
+
+    /// Level 6 with free play (no preload spring): moving the nut against a held load, the
+    /// force stays exactly zero over a travel equal to the backlash, then rises at k.
+    #[test]
+    fn level_6_dead_band_equals_the_backlash() {
+        let mut p = compliant(6);
+        p.transmission.preload_stiffness_n_per_m = Some(0.0);
+        let t = TransmissionModel::from_params(&p.transmission);
+        let n = t.ratio_rad_per_m();
+        let backlash = 30e-6;
+        let step = 1e-8;
+        let mut zero_band = 0.0;
+        let mut x = -60e-6;
+        while x <= 60e-6 {
+            let shaft = ShaftState { angle_rad: x * n, speed_rad_s: 0.0 };
+            let force = t.couple(0.0, 1.5e-4, shaft, StrokeState::default()).port.force_n;
+            if force == 0.0 {
+                zero_band += step;
+            }
+            if x > backlash {
+                // Beyond the play: the contact spring, k·(x − b/2).
+                assert!((force - 5.0e7 * (x - backlash / 2.0)).abs() < 1e-6, "{x}: {force}");
+            }
+            x += step;
+        }
+        assert!((zero_band - backlash).abs() <= 2.0 * step, "dead band {zero_band} m vs backlash {backlash} m");
     }
 }

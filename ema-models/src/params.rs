@@ -128,6 +128,8 @@ impl MotorParams {
 /// and an equivalent structural compliance (spring-damper) for the whole transmission.
 /// Level 3: removes the efficiency, adds viscous friction and the translating screw mass.
 /// Level 4: adds Coulomb and Stribeck friction with true stiction.
+/// Level 5: adds friction that grows with the transmitted load, as distinct direct and
+/// back-driving efficiencies. Level 6: adds backlash and a preload spring across it.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TransmissionParams {
@@ -160,12 +162,24 @@ pub struct TransmissionParams {
     /// breakaway to Coulomb, m/s of nut speed.
     #[serde(default)]
     pub stribeck_velocity_m_s: Option<f64>,
+    /// Levels 5+: efficiency while the motor drives the load, in (0, 1].
+    #[serde(default)]
+    pub efficiency_direct: Option<f64>,
+    /// Levels 5+: efficiency while the load drives the motor back, in (0, 1].
+    #[serde(default)]
+    pub efficiency_back: Option<f64>,
+    /// Level 6: total axial play of the screw and nut, m.
+    #[serde(default)]
+    pub backlash_m: Option<f64>,
+    /// Level 6: stiffness of the preload spring acting inside the play, N/m (0: free play).
+    #[serde(default)]
+    pub preload_stiffness_n_per_m: Option<f64>,
 }
 
 impl TransmissionParams {
     /// Check values: each level needs its own fields.
     pub fn validate(&self) -> Result<(), ParamError> {
-        only_level("level", self.level, &[1, 2, 3, 4])?;
+        only_level("level", self.level, &[1, 2, 3, 4, 5, 6])?;
         positive("lead_m", self.lead_m)?;
         if self.level >= 2 {
             positive("stiffness_n_per_m", required("stiffness_n_per_m", self.stiffness_n_per_m, self.level)?)?;
@@ -196,6 +210,21 @@ impl TransmissionParams {
                 "stribeck_velocity_m_s",
                 required("stribeck_velocity_m_s", self.stribeck_velocity_m_s, self.level)?,
             )?;
+        }
+        if self.level >= 5 {
+            for (field, value) in
+                [("efficiency_direct", self.efficiency_direct), ("efficiency_back", self.efficiency_back)]
+            {
+                let eta = required(field, value, self.level)?;
+                if !(eta > 0.0 && eta <= 1.0) {
+                    return Err(ParamError::new(field, format!("must be in (0, 1], got {eta}")));
+                }
+            }
+        }
+        if self.level >= 6 {
+            non_negative("backlash_m", required("backlash_m", self.backlash_m, 6)?)?;
+            let kp = required("preload_stiffness_n_per_m", self.preload_stiffness_n_per_m, 6)?;
+            non_negative("preload_stiffness_n_per_m", kp)?;
         }
         Ok(())
     }

@@ -15,6 +15,13 @@
 //!   a nut at rest stays exactly at rest while the net force on it is below the breakaway
 //!   force `F_S`, and a nut whose speed would change sign within a step stops and sticks
 //!   (stuck and sliding phases, as Modelica's `BearingFriction`), so nothing creeps.
+//! - Level 5: adds friction that grows with the transmitted load, as separate direct and
+//!   back-driving efficiencies η_d, η_b (the level-2 rule with two values): the loss is
+//!   `(1/η_d − 1)·|F·v|` while driving and `(1 − η_b)·|F·v|` while driven back; at rest the
+//!   same rule raises the force needed to break away.
+//! - Level 6: adds the backlash `b` and a preload spring `k_p` inside it: for `|δ| ≤ b/2` only
+//!   `k_p·δ` acts; beyond, the contact adds `k·(|δ| − b/2)` and a damper that never pulls
+//!   (like Modelica's `ElastoBacklash`).
 //!
 //! In the compliant levels the rotor is a state of its own, integrated here with the same
 //! semi-implicit Euler step as the load (forces from the start of the step).
@@ -125,14 +132,18 @@ impl Transmission for RigidScrew {
     }
 }
 
-/// Levels 2 to 4: a screw with an equivalent compliance, and either an efficiency (level 2)
-/// or viscous friction and a screw mass (level 3), plus dry friction with stiction (level 4).
+/// Levels 2 to 6: a screw with an equivalent compliance, and either an efficiency (level 2)
+/// or viscous friction and a screw mass (level 3), plus dry friction with stiction (level 4),
+/// load-dependent friction (level 5), and backlash with preload (level 6).
 #[derive(Clone, Copy, Debug)]
 pub struct CompliantScrew {
     ratio_rad_per_m: f64,
     stiffness_n_per_m: f64,
     damping_n_s_per_m: f64,
-    efficiency: f64,
+    efficiency_direct: f64,
+    efficiency_back: f64,
+    half_backlash_m: f64,
+    preload_stiffness_n_per_m: f64,
     viscous_n_s_per_m: f64,
     screw_mass_kg: f64,
     coulomb_n: f64,
@@ -143,14 +154,23 @@ pub struct CompliantScrew {
 }
 
 impl CompliantScrew {
-    /// From a validated level-2 or level-3 record.
+    /// From a validated record of level 2 to 6.
     pub fn from_params(p: &TransmissionParams) -> Self {
         let level3 = p.level >= 3;
+        let (efficiency_direct, efficiency_back) = match p.level {
+            2 => (p.efficiency.unwrap_or(1.0), p.efficiency.unwrap_or(1.0)),
+            3 | 4 => (1.0, 1.0),
+            _ => (p.efficiency_direct.unwrap_or(1.0), p.efficiency_back.unwrap_or(1.0)),
+        };
+        let level6 = p.level >= 6;
         CompliantScrew {
             ratio_rad_per_m: TAU / p.lead_m,
             stiffness_n_per_m: p.stiffness_n_per_m.unwrap_or(0.0),
             damping_n_s_per_m: p.damping_n_s_per_m.unwrap_or(0.0),
-            efficiency: if level3 { 1.0 } else { p.efficiency.unwrap_or(1.0) },
+            efficiency_direct,
+            efficiency_back,
+            half_backlash_m: if level6 { 0.5 * p.backlash_m.unwrap_or(0.0) } else { 0.0 },
+            preload_stiffness_n_per_m: if level6 { p.preload_stiffness_n_per_m.unwrap_or(0.0) } else { 0.0 },
             viscous_n_s_per_m: if level3 { p.viscous_friction_n_s_per_m.unwrap_or(0.0) } else { 0.0 },
             screw_mass_kg: if level3 { p.screw_mass_kg.unwrap_or(0.0) } else { 0.0 },
             coulomb_n: p.coulomb_friction_n.unwrap_or(0.0),
@@ -170,6 +190,35 @@ impl CompliantScrew {
         self.breakaway_n > 0.0
     }
 
+    /// Force of the elastic chain for deflection `d` and rate `r`, and the power its
+    /// damper dissipates. Without backlash: `k·d + c·r`. With it: the preload spring inside
+    /// the play, plus the contact spring-damper beyond it, whose damper never pulls.
+    fn chain_force(&self, d: f64, r: f64) -> (f64, f64) {
+        if self.half_backlash_m == 0.0 {
+            return (self.stiffness_n_per_m * d + self.damping_n_s_per_m * r, self.damping_n_s_per_m * r * r);
+        }
+        let h = self.half_backlash_m;
+        if d.abs() <= h {
+            return (self.preload_stiffness_n_per_m * d, 0.0);
+        }
+        let s = d.signum();
+        let contact_spring = self.stiffness_n_per_m * (d.abs() - h);
+        let outward_rate = r * s;
+        let damper = (self.damping_n_s_per_m * outward_rate).clamp(-contact_spring, contact_spring);
+        (s * (self.preload_stiffness_n_per_m * h + contact_spring + damper), damper * outward_rate)
+    }
+
+    /// Torque the screw loads the rotor with while the nut moves in `direction` (±1),
+    /// carrying `spring_force`: the efficiency that applies depends on who drives whom.
+    fn screw_torque(&self, spring_force: f64, direction: f64) -> f64 {
+        let n = self.ratio_rad_per_m;
+        if spring_force * direction >= 0.0 {
+            spring_force / (n * self.efficiency_direct)
+        } else {
+            spring_force * self.efficiency_back / n
+        }
+    }
+
     /// Elastic deflection (nut minus load) and its rate.
     fn deflection(&self, shaft: ShaftState, load: StrokeState) -> (f64, f64) {
         (
@@ -183,40 +232,32 @@ impl Transmission for CompliantScrew {
     fn couple(&self, motor_torque_n_m: f64, _rotor_inertia: f64, shaft: ShaftState, load: StrokeState) -> Coupling {
         let n = self.ratio_rad_per_m;
         let (deflection, deflection_rate) = self.deflection(shaft, load);
-        let spring_force = self.stiffness_n_per_m * deflection + self.damping_n_s_per_m * deflection_rate;
+        let (spring_force, damper_loss) = self.chain_force(deflection, deflection_rate);
         let nut_speed = shaft.speed_rad_s / n;
-        // Power into the spring from the nut side: positive while the motor drives the load.
-        let screw_power = spring_force * nut_speed;
-        let (screw_torque, efficiency_loss) = if screw_power >= 0.0 {
-            (spring_force / (n * self.efficiency), screw_power * (1.0 / self.efficiency - 1.0))
-        } else {
-            (spring_force * self.efficiency / n, -screw_power * (1.0 - self.efficiency))
-        };
         let viscous_force = self.viscous_n_s_per_m * nut_speed;
-        let mut rotor_load = screw_torque + viscous_force / n;
-        let mut friction_loss = 0.0;
-        if self.has_dry_friction() {
-            if shaft.speed_rad_s == 0.0 {
-                // Stuck: friction holds whatever the net torque is, up to breakaway.
-                let net = motor_torque_n_m - rotor_load;
-                if net.abs() <= self.breakaway_n / n {
-                    rotor_load = motor_torque_n_m;
-                } else {
-                    rotor_load += net.signum() * self.breakaway_n / n;
-                }
+        let (rotor_load, efficiency_loss, friction_loss) = if shaft.speed_rad_s != 0.0 {
+            let direction = shaft.speed_rad_s.signum();
+            let screw_torque = self.screw_torque(spring_force, direction);
+            let efficiency_loss = (screw_torque * shaft.speed_rad_s - spring_force * nut_speed).abs();
+            let friction = if self.has_dry_friction() { self.sliding_friction_n(nut_speed.abs()) } else { 0.0 };
+            (screw_torque + viscous_force / n + direction * friction / n, efficiency_loss, friction * nut_speed.abs())
+        } else {
+            // At rest: the way it would start to move decides the efficiency; dry friction
+            // (or a screw that cannot be driven that way) holds it up to breakaway.
+            let direction = (motor_torque_n_m - spring_force / n).signum();
+            let screw_torque = self.screw_torque(spring_force, direction);
+            let net = motor_torque_n_m - screw_torque;
+            let breakaway = if self.has_dry_friction() { self.breakaway_n / n } else { 0.0 };
+            if net * direction <= breakaway {
+                (motor_torque_n_m, 0.0, 0.0)
             } else {
-                let friction = self.sliding_friction_n(nut_speed.abs());
-                rotor_load += shaft.speed_rad_s.signum() * friction / n;
-                friction_loss = friction * nut_speed.abs();
+                (screw_torque + direction * breakaway, 0.0, 0.0)
             }
-        }
+        };
         Coupling {
             port: LoadPort { force_n: spring_force, rigid_mass_kg: self.screw_mass_kg },
             rotor_load_torque_n_m: rotor_load,
-            loss_power_w: efficiency_loss
-                + self.damping_n_s_per_m * deflection_rate * deflection_rate
-                + viscous_force * nut_speed
-                + friction_loss,
+            loss_power_w: efficiency_loss + damper_loss + viscous_force * nut_speed + friction_loss,
         }
     }
 
@@ -245,8 +286,17 @@ impl Transmission for CompliantScrew {
     }
 
     fn stored_energy_j(&self, shaft: ShaftState, load: StrokeState) -> f64 {
-        let (deflection, _) = self.deflection(shaft, load);
-        0.5 * self.stiffness_n_per_m * deflection * deflection
+        let (d, _) = self.deflection(shaft, load);
+        let h = self.half_backlash_m;
+        if h == 0.0 {
+            return 0.5 * self.stiffness_n_per_m * d * d;
+        }
+        if d.abs() <= h {
+            return 0.5 * self.preload_stiffness_n_per_m * d * d;
+        }
+        let beyond = d.abs() - h;
+        let kp = self.preload_stiffness_n_per_m;
+        0.5 * kp * h * h + kp * h * beyond + 0.5 * self.stiffness_n_per_m * beyond * beyond
     }
 
     fn load_side_mass_kg(&self) -> f64 {
@@ -270,7 +320,7 @@ impl Transmission for CompliantScrew {
 pub enum TransmissionModel {
     /// Level 1.
     Rigid(RigidScrew),
-    /// Levels 2 to 4.
+    /// Levels 2 to 6.
     Compliant(CompliantScrew),
 }
 
