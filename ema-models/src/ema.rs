@@ -36,6 +36,8 @@ pub struct EmaOutputs {
     pub electrical_power_w: f64,
     /// Power dissipated in the transmission, W.
     pub transmission_loss_w: f64,
+    /// Copper loss in the motor windings, W.
+    pub copper_loss_w: f64,
     /// A controller limit was active.
     pub limited: bool,
 }
@@ -60,7 +62,7 @@ impl Ema {
         if !(load_mass_at_stroke_kg.is_finite() && load_mass_at_stroke_kg >= 0.0) {
             return Err(ParamError::new("load_mass_at_stroke_kg", "must be finite and non-negative"));
         }
-        let pde = PdeModel::from_params(&params.pde);
+        let pde = PdeModel::from_params(&params.pde, &params.motor);
         let motor = MotorModel::from_params(&params.motor);
         let transmission = TransmissionModel::from_params(&params.transmission);
         let ratio = transmission.ratio_rad_per_m();
@@ -110,13 +112,14 @@ impl Ema {
             ControllerInput { stroke_cmd_m, stroke_m: load.stroke_m, motor_speed_rad_s: self.shaft.speed_rad_s },
             dt,
         );
-        let feed = self.pde.step(control.torque_demand_n_m, dt);
+        let feed = self.pde.step(control.torque_demand_n_m, self.motor.feedback(self.shaft), dt);
         let motor = self.motor.step(feed, self.shaft, dt);
         self.coupling = self.transmission.couple(motor.torque_n_m, self.motor.rotor_inertia_kg_m2(), self.shaft, load);
         self.out.stroke_cmd_m = stroke_cmd_m;
         self.out.torque_demand_n_m = control.torque_demand_n_m;
         self.out.motor_torque_n_m = motor.torque_n_m;
         self.out.electrical_power_w = motor.electrical_power_w;
+        self.out.copper_loss_w = motor.copper_loss_w;
         self.out.limited = control.limited;
         self.out.transmission_loss_w = self.coupling.loss_power_w;
         self.coupling.port
@@ -149,7 +152,13 @@ impl Ema {
     /// Highest natural frequency the transmission adds against a load of mass `load_mass_kg`
     /// along the stroke, rad/s (0 when rigid): the step size must resolve it.
     pub fn highest_frequency_rad_s(&self, load_mass_kg: f64) -> f64 {
-        self.transmission.highest_frequency_rad_s(self.motor.rotor_inertia_kg_m2(), load_mass_kg)
+        let mechanical = self.transmission.highest_frequency_rad_s(self.motor.rotor_inertia_kg_m2(), load_mass_kg);
+        mechanical.max(self.pde.sampled_bandwidth_rad_s())
+    }
+
+    /// Magnetic energy in the motor windings, J.
+    pub fn magnetic_energy_j(&self) -> f64 {
+        self.motor.magnetic_energy_j()
     }
 
     /// The latest outputs.
@@ -173,7 +182,7 @@ mod tests {
                 torque_limit_n_m: 15.0,
             },
             pde: PdeParams { level: 1, ..Default::default() },
-            motor: MotorParams { level: 1, rotor_inertia_kg_m2: 1.5e-4 },
+            motor: MotorParams { level: 1, rotor_inertia_kg_m2: 1.5e-4, ..Default::default() },
             transmission: TransmissionParams { level: 1, lead_m: 0.005, ..Default::default() },
         }
     }
@@ -488,5 +497,82 @@ mod tests {
             x += step;
         }
         assert!((zero_band - backlash).abs() <= 2.0 * step, "dead band {zero_band} m vs backlash {backlash} m");
+    }
+
+    fn electric(transmission_level: u8) -> EmaParams {
+        let mut p = if transmission_level == 1 { params() } else { compliant(transmission_level) };
+        p.pde = PdeParams {
+            level: 3,
+            current_loop_bandwidth_rad_s: Some(2000.0),
+            dc_bus_voltage_v: Some(270.0),
+            ..PdeParams::default()
+        };
+        p.motor = MotorParams {
+            level: 2,
+            rotor_inertia_kg_m2: 1.5e-4,
+            pole_pairs: Some(4),
+            stator_resistance_ohm: Some(0.2),
+            d_inductance_h: Some(0.8e-3),
+            q_inductance_h: Some(1.0e-3),
+            flux_linkage_wb: Some(0.06),
+        };
+        p
+    }
+
+    /// PDE 3 / motor 2 / rigid screw: the current loop (2000 rad/s) is far faster than the
+    /// stroke loop (30 rad/s), so the stroke still follows the designed response closely.
+    #[test]
+    fn the_dq_chain_follows_the_designed_stroke_response() {
+        let p = electric(1);
+        let mut ema = Ema::new(&p, 150.0).unwrap();
+        let mut load = StrokeState::default();
+        ema.reset_to(load);
+        let dt = 1e-5;
+        let mut worst = 0.0f64;
+        for i in 0..60_000 {
+            let port = ema.drive(0.001, load, dt);
+            let accel = port.force_n / (150.0 + port.rigid_mass_kg);
+            load.stroke_rate_m_s += accel * dt;
+            load.stroke_m += load.stroke_rate_m_s * dt;
+            ema.complete(accel, load, dt);
+            let expected = 0.001 * closed_form_step(30.0, 0.7, 30.0, (i + 1) as f64 * dt);
+            worst = worst.max((load.stroke_m - expected).abs());
+        }
+        assert!(worst < 0.03 * 0.001, "worst deviation {worst} m");
+    }
+
+    /// PDE 3 / motor 2 / transmission 6: electrical energy in = kinetic + elastic + magnetic
+    /// energy + copper and transmission losses, within 0.5%.
+    #[test]
+    fn the_dq_chain_closes_its_energy_balance() {
+        let p = electric(6);
+        let load_mass = 150.0;
+        let moved = load_mass + 2.0;
+        let mut ema = Ema::new(&p, load_mass).unwrap();
+        let mut load = StrokeState::default();
+        ema.reset_to(load);
+        let dt = 1e-6;
+        let (mut electrical_in, mut losses) = (0.0, 0.0);
+        for i in 0..400_000 {
+            let cmd = if i < 200_000 { 0.005 } else { -0.003 };
+            let port = ema.drive(cmd, load, dt);
+            let accel = port.force_n / moved;
+            load.stroke_rate_m_s += accel * dt;
+            load.stroke_m += load.stroke_rate_m_s * dt;
+            ema.complete(accel, load, dt);
+            let out = ema.outputs();
+            electrical_in += out.electrical_power_w * dt;
+            losses += (out.copper_loss_w + out.transmission_loss_w) * dt;
+        }
+        let stored = ema.rotor_kinetic_energy_j()
+            + 0.5 * moved * load.stroke_rate_m_s.powi(2)
+            + ema.stored_energy_j(load)
+            + ema.magnetic_energy_j();
+        let residual = electrical_in - stored - losses;
+        assert!(losses > 0.0);
+        assert!(
+            residual.abs() < 0.005 * electrical_in.abs().max(losses),
+            "in {electrical_in} J, stored {stored} J, losses {losses} J"
+        );
     }
 }

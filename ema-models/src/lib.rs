@@ -14,6 +14,7 @@
 #![deny(missing_docs, missing_debug_implementations)]
 
 pub mod controller;
+pub mod dq;
 pub mod ema;
 pub mod motor;
 pub mod params;

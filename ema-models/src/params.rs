@@ -84,12 +84,23 @@ pub struct PdeParams {
     /// Level 2: damping ratio of the closed current loop.
     #[serde(default)]
     pub current_loop_damping_ratio: Option<f64>,
+    /// Level 3: bandwidth of the d and q current PI loops, rad/s (gains from Rs and L).
+    #[serde(default)]
+    pub current_loop_bandwidth_rad_s: Option<f64>,
+    /// Level 3: DC bus voltage feeding the (ideal) inverter, V.
+    #[serde(default)]
+    pub dc_bus_voltage_v: Option<f64>,
 }
 
 impl PdeParams {
     /// Check values.
     pub fn validate(&self) -> Result<(), ParamError> {
-        only_level("level", self.level, &[1, 2])?;
+        only_level("level", self.level, &[1, 2, 3])?;
+        if self.level == 3 {
+            let w = required("current_loop_bandwidth_rad_s", self.current_loop_bandwidth_rad_s, 3)?;
+            positive("current_loop_bandwidth_rad_s", w)?;
+            positive("dc_bus_voltage_v", required("dc_bus_voltage_v", self.dc_bus_voltage_v, 3)?)?;
+        }
         if self.level == 2 {
             let w = required("current_loop_natural_frequency_rad_s", self.current_loop_natural_frequency_rad_s, 2)?;
             positive("current_loop_natural_frequency_rad_s", w)?;
@@ -105,21 +116,52 @@ pub(crate) fn required(field: &str, value: Option<f64>, level: u8) -> Result<f64
     value.ok_or_else(|| ParamError::new(field, format!("is required by level {level}")))
 }
 
-/// Electric motor. Level 1: the demanded torque acts on the rotor inertia.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+/// Electric motor. Level 1: the demanded torque acts on the rotor inertia. Level 2: the
+/// PMSM in the rotor (dq) frame, isotropic or salient.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct MotorParams {
     /// Fidelity level (paper section 5.2).
     pub level: u8,
     /// Rotor inertia, kg·m².
     pub rotor_inertia_kg_m2: f64,
+    /// Level 2+: pole pairs.
+    #[serde(default)]
+    pub pole_pairs: Option<u32>,
+    /// Level 2+: stator phase resistance, Ω.
+    #[serde(default)]
+    pub stator_resistance_ohm: Option<f64>,
+    /// Level 2+: d-axis inductance, H.
+    #[serde(default)]
+    pub d_inductance_h: Option<f64>,
+    /// Level 2+: q-axis inductance, H (equal to d for an isotropic machine).
+    #[serde(default)]
+    pub q_inductance_h: Option<f64>,
+    /// Level 2+: permanent-magnet flux linkage, Wb.
+    #[serde(default)]
+    pub flux_linkage_wb: Option<f64>,
 }
 
 impl MotorParams {
     /// Check values.
     pub fn validate(&self) -> Result<(), ParamError> {
-        only_level("level", self.level, &[1])?;
-        positive("rotor_inertia_kg_m2", self.rotor_inertia_kg_m2)
+        only_level("level", self.level, &[1, 2])?;
+        positive("rotor_inertia_kg_m2", self.rotor_inertia_kg_m2)?;
+        if self.level >= 2 {
+            let p = self.pole_pairs.ok_or_else(|| ParamError::new("pole_pairs", "is required by level 2"))?;
+            if p == 0 || p > 64 {
+                return Err(ParamError::new("pole_pairs", format!("must be 1..=64, got {p}")));
+            }
+            for (field, value) in [
+                ("stator_resistance_ohm", self.stator_resistance_ohm),
+                ("d_inductance_h", self.d_inductance_h),
+                ("q_inductance_h", self.q_inductance_h),
+                ("flux_linkage_wb", self.flux_linkage_wb),
+            ] {
+                positive(field, required(field, value, self.level)?)?;
+            }
+        }
+        Ok(())
     }
 }
 

@@ -5,7 +5,9 @@
 //! accurate. The dq current control and PWM inverter levels slot in as further
 //! [`PdeModel`] variants.
 
-use crate::params::PdeParams;
+use crate::dq::{abc_to_dq, dq_to_abc, linear_voltage_limit};
+use crate::motor::MotorFeedback;
+use crate::params::{MotorParams, PdeParams};
 
 /// What the drive feeds the motor.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -15,12 +17,17 @@ pub enum DriveOutput {
         /// Torque, N·m.
         torque_n_m: f64,
     },
+    /// Three phase voltages (PDE levels 3–4, for motor levels 2–3).
+    PhaseVoltages {
+        /// Phase a, b, c voltages, V.
+        volts: [f64; 3],
+    },
 }
 
 /// A power drive: torque demand in, motor feed out.
 pub trait PowerDrive {
-    /// One step of length `dt` (s).
-    fn step(&mut self, torque_demand_n_m: f64, dt: f64) -> DriveOutput;
+    /// One step of length `dt` (s), with what the sensors read from the motor.
+    fn step(&mut self, torque_demand_n_m: f64, feedback: MotorFeedback, dt: f64) -> DriveOutput;
 }
 
 /// Level 1: no dynamics.
@@ -28,7 +35,7 @@ pub trait PowerDrive {
 pub struct IdealDrive;
 
 impl PowerDrive for IdealDrive {
-    fn step(&mut self, torque_demand_n_m: f64, _dt: f64) -> DriveOutput {
+    fn step(&mut self, torque_demand_n_m: f64, _feedback: MotorFeedback, _dt: f64) -> DriveOutput {
         DriveOutput::Torque { torque_n_m: torque_demand_n_m }
     }
 }
@@ -78,7 +85,7 @@ impl SecondOrderDrive {
 }
 
 impl PowerDrive for SecondOrderDrive {
-    fn step(&mut self, torque_demand_n_m: f64, dt: f64) -> DriveOutput {
+    fn step(&mut self, torque_demand_n_m: f64, _feedback: MotorFeedback, dt: f64) -> DriveOutput {
         if dt != self.cached_dt {
             self.phi = Self::transition(self.natural_frequency_rad_s, self.damping_ratio, dt);
             self.cached_dt = dt;
@@ -92,6 +99,69 @@ impl PowerDrive for SecondOrderDrive {
     }
 }
 
+/// Level 3: field-oriented current control. The torque demand sets `i_q* = τ*/(1.5·p·ψ_m)`
+/// with `i_d* = 0`; a PI loop per axis (gains `K_p = L·ω_c`, `K_i = R·ω_c`, which cancel the
+/// winding's R/L pole and leave a first-order loop of bandwidth ω_c), with the back-EMF and
+/// cross-coupling fed forward, gives the dq voltage; it is limited to the inverter's linear
+/// range `V_dc/√3` (the integrators stop while limited), then turned into phase voltages by
+/// the inverse Park and Clarke transforms and applied by an ideal source.
+#[derive(Clone, Copy, Debug)]
+pub struct FieldOrientedDrive {
+    pole_pairs: f64,
+    ld_h: f64,
+    lq_h: f64,
+    flux_wb: f64,
+    kp: [f64; 2],
+    ki: [f64; 2],
+    voltage_limit_v: f64,
+    integral_v: [f64; 2],
+    bandwidth_rad_s: f64,
+}
+
+impl FieldOrientedDrive {
+    /// From validated level-3 drive and level-2+ motor records.
+    pub fn new(pde: &PdeParams, motor: &MotorParams) -> Self {
+        let w = pde.current_loop_bandwidth_rad_s.unwrap_or(1.0);
+        let r = motor.stator_resistance_ohm.unwrap_or(1.0);
+        let (ld, lq) = (motor.d_inductance_h.unwrap_or(1.0), motor.q_inductance_h.unwrap_or(1.0));
+        FieldOrientedDrive {
+            pole_pairs: f64::from(motor.pole_pairs.unwrap_or(1)),
+            ld_h: ld,
+            lq_h: lq,
+            flux_wb: motor.flux_linkage_wb.unwrap_or(1.0),
+            kp: [ld * w, lq * w],
+            ki: [r * w, r * w],
+            voltage_limit_v: linear_voltage_limit(pde.dc_bus_voltage_v.unwrap_or(0.0)),
+            integral_v: [0.0; 2],
+            bandwidth_rad_s: w,
+        }
+    }
+}
+
+impl PowerDrive for FieldOrientedDrive {
+    fn step(&mut self, torque_demand_n_m: f64, feedback: MotorFeedback, dt: f64) -> DriveOutput {
+        let theta_e = self.pole_pairs * feedback.rotor_angle_rad;
+        let w_e = self.pole_pairs * feedback.rotor_speed_rad_s;
+        let i = abc_to_dq(feedback.phase_currents_a, theta_e);
+        let reference = [0.0, torque_demand_n_m / (1.5 * self.pole_pairs * self.flux_wb)];
+        let error = [reference[0] - i[0], reference[1] - i[1]];
+        let feedforward = [-w_e * self.lq_h * i[1], w_e * (self.ld_h * i[0] + self.flux_wb)];
+        let v_pi = |k: usize| self.kp[k] * error[k] + self.integral_v[k] + feedforward[k];
+        let mut v = [v_pi(0), v_pi(1)];
+        let magnitude = v[0].hypot(v[1]);
+        let limited = magnitude > self.voltage_limit_v;
+        if limited {
+            let scale = self.voltage_limit_v / magnitude;
+            v = [v[0] * scale, v[1] * scale];
+        } else {
+            for ((integral, ki), e) in self.integral_v.iter_mut().zip(self.ki).zip(error) {
+                *integral += ki * e * dt;
+            }
+        }
+        DriveOutput::PhaseVoltages { volts: dq_to_abc(v, theta_e) }
+    }
+}
+
 /// The drive chosen by the configuration.
 #[derive(Clone, Copy, Debug)]
 pub enum PdeModel {
@@ -99,23 +169,38 @@ pub enum PdeModel {
     Ideal(IdealDrive),
     /// Level 2.
     SecondOrder(SecondOrderDrive),
+    /// Level 3.
+    FieldOriented(FieldOrientedDrive),
 }
 
 impl PdeModel {
-    /// The model for a validated parameter record.
-    pub fn from_params(params: &PdeParams) -> Self {
+    /// The model for validated drive and motor records (level 3 needs the motor's R, L, p, ψ).
+    pub fn from_params(params: &PdeParams, motor: &MotorParams) -> Self {
         match (params.level, params.current_loop_natural_frequency_rad_s, params.current_loop_damping_ratio) {
             (2, Some(w), Some(z)) => PdeModel::SecondOrder(SecondOrderDrive::new(w, z)),
+            (3, _, _) => PdeModel::FieldOriented(FieldOrientedDrive::new(params, motor)),
             _ => PdeModel::Ideal(IdealDrive),
         }
     }
 }
 
-impl PowerDrive for PdeModel {
-    fn step(&mut self, torque_demand_n_m: f64, dt: f64) -> DriveOutput {
+impl PdeModel {
+    /// Bandwidth of a loop this drive samples at the physics step, rad/s (0 when none):
+    /// the step must stay well below its inverse.
+    pub fn sampled_bandwidth_rad_s(&self) -> f64 {
         match self {
-            PdeModel::Ideal(drive) => drive.step(torque_demand_n_m, dt),
-            PdeModel::SecondOrder(drive) => drive.step(torque_demand_n_m, dt),
+            PdeModel::FieldOriented(d) => d.bandwidth_rad_s,
+            _ => 0.0,
+        }
+    }
+}
+
+impl PowerDrive for PdeModel {
+    fn step(&mut self, torque_demand_n_m: f64, feedback: MotorFeedback, dt: f64) -> DriveOutput {
+        match self {
+            PdeModel::Ideal(drive) => drive.step(torque_demand_n_m, feedback, dt),
+            PdeModel::SecondOrder(drive) => drive.step(torque_demand_n_m, feedback, dt),
+            PdeModel::FieldOriented(drive) => drive.step(torque_demand_n_m, feedback, dt),
         }
     }
 }
@@ -125,9 +210,14 @@ mod tests {
     use super::*;
 
     fn torque(out: DriveOutput) -> f64 {
-        let DriveOutput::Torque { torque_n_m } = out;
-        torque_n_m
+        match out {
+            DriveOutput::Torque { torque_n_m } => torque_n_m,
+            DriveOutput::PhaseVoltages { .. } => panic!("voltages from a torque drive"),
+        }
     }
+
+    const FB: MotorFeedback =
+        MotorFeedback { phase_currents_a: [0.0; 3], rotor_angle_rad: 0.0, rotor_speed_rad_s: 0.0 };
 
     /// Unit-step response of ω²/(s² + 2ζωs + ω²), textbook closed forms.
     fn closed_form(w: f64, z: f64, t: f64) -> f64 {
@@ -150,7 +240,7 @@ mod tests {
                 let mut drive = SecondOrderDrive::new(w, z);
                 let mut t = 0.0;
                 for _ in 0..(2e-2 / dt) as usize {
-                    let out = torque(drive.step(2.5, dt));
+                    let out = torque(drive.step(2.5, FB, dt));
                     t += dt;
                     let expected = 2.5 * closed_form(w, z, t);
                     assert!((out - expected).abs() < 1e-9, "w {w} z {z} dt {dt} t {t}: {out} vs {expected}");
@@ -164,13 +254,115 @@ mod tests {
     fn level_2_overshoot_matches_the_damping_ratio() {
         let (w, z) = (4000.0, 0.5);
         let mut drive = SecondOrderDrive::new(w, z);
-        let peak = (0..20_000).map(|_| torque(drive.step(1.0, 1e-6))).fold(f64::MIN, f64::max);
+        let peak = (0..20_000).map(|_| torque(drive.step(1.0, FB, 1e-6))).fold(f64::MIN, f64::max);
         let expected = 1.0 + (-std::f64::consts::PI * z / (1.0 - z * z).sqrt()).exp();
         assert!((peak - expected).abs() < 1e-4, "{peak} vs {expected}");
     }
 
     #[test]
     fn level_1_passes_the_demand_through() {
-        assert_eq!(torque(IdealDrive.step(-3.0, 1e-4)), -3.0);
+        assert_eq!(torque(IdealDrive.step(-3.0, FB, 1e-4)), -3.0);
+    }
+
+    fn motor_params() -> MotorParams {
+        MotorParams {
+            level: 2,
+            rotor_inertia_kg_m2: 1.5e-4,
+            pole_pairs: Some(4),
+            stator_resistance_ohm: Some(0.2),
+            d_inductance_h: Some(1.0e-3),
+            q_inductance_h: Some(1.0e-3),
+            flux_linkage_wb: Some(0.05),
+        }
+    }
+
+    fn run_current_loop(speed_rad_s: f64, torque_demand: f64, dc_bus_v: f64, steps: usize) -> (Vec<f64>, f64) {
+        use crate::motor::{Motor, PmsmDq, ShaftState};
+        let pde = PdeParams {
+            level: 3,
+            current_loop_bandwidth_rad_s: Some(2000.0),
+            dc_bus_voltage_v: Some(dc_bus_v),
+            ..PdeParams::default()
+        };
+        let mp = motor_params();
+        let mut drive = FieldOrientedDrive::new(&pde, &mp);
+        let mut motor = PmsmDq::from_params(&mp);
+        let mut shaft = ShaftState { angle_rad: 0.3, speed_rad_s };
+        let dt = 1e-6;
+        let mut iq = Vec::with_capacity(steps);
+        let mut torque = 0.0;
+        for _ in 0..steps {
+            let feed = drive.step(torque_demand, motor.feedback(shaft), dt);
+            torque = motor.step(feed, shaft, dt).torque_n_m;
+            shaft.angle_rad += speed_rad_s * dt;
+            iq.push(motor.currents_dq_a()[1]);
+        }
+        (iq, torque)
+    }
+
+    /// PI gains L·ω_c, R·ω_c cancel the R/L pole: i_q follows i_q* as 1 − e^{−ω_c·t},
+    /// whatever the speed (back-EMF and cross-coupling fed forward).
+    #[test]
+    fn level_3_current_loop_is_first_order_at_its_bandwidth() {
+        for speed in [0.0, 300.0] {
+            let (iq, torque) = run_current_loop(speed, 3.0, 270.0, 5_000);
+            let target = 3.0 / (1.5 * 4.0 * 0.05);
+            for (k, &i) in iq.iter().enumerate() {
+                let t = (k + 1) as f64 * 1e-6;
+                let expected = target * (1.0 - (-2000.0 * t).exp());
+                assert!((i - expected).abs() < 0.01 * target, "speed {speed}, t {t}: {i} vs {expected}");
+            }
+            assert!((torque - 3.0).abs() < 0.01 * 3.0, "torque {torque}");
+        }
+    }
+
+    /// On a low DC bus at speed the back-EMF eats the voltage: the applied dq voltage never
+    /// exceeds V_dc/√3 and sits at it while the demand is out of reach; the integrators do
+    /// not wind up, so once the demand is reachable again the current follows it within a
+    /// few time constants 1/ω_c.
+    #[test]
+    fn level_3_voltage_is_limited_by_the_dc_bus_without_windup() {
+        use crate::motor::{Motor, PmsmDq, ShaftState};
+        let dc_bus = 108.0;
+        let pde = PdeParams {
+            level: 3,
+            current_loop_bandwidth_rad_s: Some(2000.0),
+            dc_bus_voltage_v: Some(dc_bus),
+            ..PdeParams::default()
+        };
+        let mp = motor_params();
+        let mut drive = FieldOrientedDrive::new(&pde, &mp);
+        let mut motor = PmsmDq::from_params(&mp);
+        let speed = 300.0; // ω_e = 1200 rad/s: back-EMF ψ·ω_e = 60 V of the 62.4 V available
+        let mut shaft = ShaftState { angle_rad: 0.0, speed_rad_s: speed };
+        let (dt, v_max) = (1e-6, dc_bus / 3f64.sqrt());
+        let mut step = |demand: f64, shaft: &mut ShaftState| {
+            let feed = drive.step(demand, motor.feedback(*shaft), dt);
+            let DriveOutput::PhaseVoltages { volts } = feed else { panic!("torque from a dq drive") };
+            let v = abc_to_dq(volts, 4.0 * shaft.angle_rad);
+            motor.step(feed, *shaft, dt);
+            shaft.angle_rad += speed * dt;
+            (v[0].hypot(v[1]), motor.currents_dq_a()[1])
+        };
+        let mut last = (0.0, 0.0);
+        for _ in 0..50_000 {
+            last = step(3.0, &mut shaft); // asks 10 A of i_q: out of reach
+            assert!(last.0 <= v_max * (1.0 + 1e-12), "{} V over the limit {v_max} V", last.0);
+        }
+        assert!((last.0 - v_max).abs() < 1e-9 * v_max, "not at the limit: {} V", last.0);
+        assert!(last.1 < 9.0, "i_q {} A: should be held back by the bus", last.1);
+        // A reachable demand again: 1 N·m, 3.33 A. A wound-up integrator (50 ms of a 6.7 A
+        // error at K_i = R·ω_c is ~130 V) would pin the voltage at the limit for ~0.1 s; here
+        // it leaves the limit within 1 ms. The last bit of error then decays with the
+        // winding's own L/R = 5 ms (the pole the PI cancels only for reference changes).
+        let target = 1.0 / (1.5 * 4.0 * 0.05);
+        for _ in 0..1_000 {
+            last = step(1.0, &mut shaft);
+        }
+        assert!(last.0 < v_max * (1.0 - 1e-3), "still at the voltage limit after 1 ms: wound up");
+        for _ in 0..30_000 {
+            last = step(1.0, &mut shaft);
+        }
+        assert!((last.1 - target).abs() < 0.01 * target, "i_q {} A vs {target} A", last.1);
     }
 }

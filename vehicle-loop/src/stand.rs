@@ -230,7 +230,7 @@ impl TestStand {
             let load_mass = 1.0 / (jac * inv * jac.transpose())[0];
             let omega = ema.highest_frequency_rad_s(load_mass);
             if omega > 0.0 && OMEGA_DT / omega < worst.0 {
-                worst = (OMEGA_DT / omega, format!("actuator[{k}]'s transmission ({omega:.0} rad/s mode)"));
+                worst = (OMEGA_DT / omega, format!("actuator[{k}]'s models (a {omega:.0} rad/s mode or sampled loop)"));
             }
         }
         worst
