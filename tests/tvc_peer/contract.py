@@ -1,0 +1,61 @@
+"""What the simulator must do with the frames it receives, as the interface contract says.
+
+Feeding a `SimRxModel` every frame the peer sent, in order, gives the receive counters the
+simulator's summary.json must show and the command that must hold in each cycle. It is an
+independent model of the contract, used to compute expectations; it never looks at the
+simulator's output.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Tuple
+
+from .e2e import ContractReceiver, E2EProfile
+
+SYNC_ID = 0x080
+TVC_CMD_ID = 0x100
+RX_COUNTERS = ("frames", "sync", "cmd_accepted", "bad_crc", "bad_counter", "unknown_id", "bad_dlc")
+
+
+class UndefinedByContract(ValueError):
+    """The frame's handling is not defined by the contract; a test should not send it."""
+
+
+@dataclass
+class SimRxModel:
+    db: object  # cantools database of the shipped DBC
+    counts: Dict[str, int] = field(default_factory=lambda: {k: 0 for k in RX_COUNTERS})
+    command: Optional[Tuple[float, float]] = None  # (pitch_deg, yaw_deg) of the last accepted TVC_CMD
+    cycle_commands: List[Optional[Tuple[float, float]]] = field(default_factory=list)
+
+    def __post_init__(self):
+        self._cmd = self.db.get_message_by_frame_id(TVC_CMD_ID)
+        self._cmd_e2e = E2EProfile.from_message(self._cmd)
+        self._receiver = ContractReceiver(self._cmd_e2e.counter_modulus, max_delta=2)
+        self._sync_len = self.db.get_message_by_frame_id(SYNC_ID).length
+        self._known = {m.frame_id: m for m in self.db.messages}
+
+    def feed(self, arbitration_id: int, data: bytes, is_extended: bool = False) -> str:
+        """Account one frame the simulator receives; returns the counter it lands in."""
+        self.counts["frames"] += 1
+        if is_extended or arbitration_id not in self._known:
+            kind = "unknown_id"
+        else:
+            msg = self._known[arbitration_id]
+            if len(data) != msg.length:
+                kind = "bad_dlc"
+            elif arbitration_id == SYNC_ID:
+                kind = "sync"
+                self.cycle_commands.append(self.command)
+            elif arbitration_id == TVC_CMD_ID:
+                verdict = self._receiver.check(self._cmd_e2e.crc_ok(data), self._cmd_e2e.counter_of(data))
+                kind = "cmd_accepted" if verdict == "accepted" else verdict
+                if kind == "cmd_accepted":
+                    sig = self._cmd.decode(bytes(data), decode_choices=False, scaling=True)
+                    self.command = (sig["PitchCmd"], sig["YawCmd"])
+            else:
+                raise UndefinedByContract(
+                    f"the contract does not say how the simulator treats a received {msg.name} frame")
+        self.counts[kind] += 1
+        return kind
