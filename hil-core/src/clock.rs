@@ -29,6 +29,22 @@ pub fn monotonic_ns() -> i64 {
     clock_ns(libc::CLOCK_MONOTONIC)
 }
 
+/// Ask the kernel to wake this thread on time: a normal (SCHED_OTHER) thread gets 50 µs of
+/// timer slack by default, which would add up to 50 µs to every wake-up. Returns whether the
+/// kernel took it.
+pub fn minimise_timer_slack() -> bool {
+    // SAFETY: PR_SET_TIMERSLACK takes a plain integer and affects only the calling thread.
+    unsafe {
+        libc::prctl(
+            libc::PR_SET_TIMERSLACK,
+            1 as libc::c_ulong,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+        ) == 0
+    }
+}
+
 /// Sleep until CLOCK_MONOTONIC reaches `deadline_ns` (absolute), resuming after signals.
 pub fn sleep_until_ns(deadline_ns: i64) {
     let ts = libc::timespec {

@@ -18,7 +18,7 @@ use std::time::Duration;
 use serde::Serialize;
 
 use crate::bus::{Bus, BusError, RxFrame, TxQueue};
-use crate::clock::{monotonic_ns, sleep_until_ns, ClockMode};
+use crate::clock::{minimise_timer_slack, monotonic_ns, sleep_until_ns, ClockMode};
 use crate::log::{LogProducer, LogRecord, MAX_SIGNALS};
 use crate::timing::{CycleTiming, TimingStats, TimingSummary};
 
@@ -173,6 +173,8 @@ impl<B: Bus> Runner<B> {
         limits: RunLimits,
         signal_count: usize,
     ) -> (u64, StopReason) {
+        // Best effort: without it the kernel may defer each wake-up by up to 50 µs.
+        let _ = minimise_timer_slack();
         let mut cycle = 0u64;
         let mut deadline = monotonic_ns() + self.period_ns;
         loop {

@@ -140,6 +140,7 @@ fn run_stepped(peer: &mut Peer, steps: &[[f64; 3]], period_s: f64, cycles: u64) 
 }
 
 fn run_realtime(peer: &mut Peer, steps: &[[f64; 3]], period_s: f64) {
+    let _ = hil_core::clock::minimise_timer_slack();
     let period_ns = (period_s * 1e9) as i64;
     let start = monotonic_ns();
     let mut k = 0i64;
