@@ -95,3 +95,13 @@ fn a_step_too_large_for_the_chosen_levels_is_refused_with_the_largest_allowed() 
     assert_eq!(code, 0, "{out}{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The shipped high-fidelity configuration (PDE 3 / motor 2 / transmission 6) loads, passes
+/// the step check and flies the stand-in's profile with clean E2E in both directions.
+#[test]
+fn the_high_fidelity_config_runs() {
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/callisto-hifi.toml");
+    let (code, out, err) = run(&["run", "--config", config, "--clock", "stepped", "--duration", "1.2"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("run: 1200 cycles") && out.contains("0 bad CRC") && out.contains("0 E2E errors"), "{out}");
+}
