@@ -227,6 +227,16 @@ mod tests {
         y.0
     }
 
+    /// One step of an actuator pushing a free mass along its stroke (semi-implicit Euler,
+    /// as the stand does), the port's rigid mass (reflected rotor or screw) included.
+    fn step_on_mass(ema: &mut Ema, load: &mut StrokeState, load_mass: f64, cmd: f64, dt: f64) {
+        let port = ema.drive(cmd, *load, dt);
+        let accel = port.force_n / (load_mass + port.rigid_mass_kg);
+        load.stroke_rate_m_s += accel * dt;
+        load.stroke_m += load.stroke_rate_m_s * dt;
+        ema.complete(accel, *load, dt);
+    }
+
     /// Drive a pure mass on the stroke (rigid screw, semi-implicit Euler).
     fn simulate(load_mass: f64, step_m: f64, dt: f64, t_end: f64, mut each: impl FnMut(f64, EmaOutputs)) {
         let mut ema = Ema::new(&params(), load_mass).unwrap();
@@ -234,11 +244,7 @@ mod tests {
         ema.reset_to(load);
         let steps = (t_end / dt).round() as usize;
         for i in 0..steps {
-            let port = ema.drive(step_m, load, dt);
-            let accel = port.force_n / (load_mass + port.rigid_mass_kg);
-            load.stroke_rate_m_s += accel * dt;
-            load.stroke_m += load.stroke_rate_m_s * dt;
-            ema.complete(accel, load, dt);
+            step_on_mass(&mut ema, &mut load, load_mass, step_m, dt);
             each((i + 1) as f64 * dt, ema.outputs());
         }
     }
@@ -321,11 +327,7 @@ mod tests {
             // A doublet: out 5 mm, back to -3 mm.
             let cmd = if (i as f64) * dt < t_end / 2.0 { 0.005 } else { -0.003 };
             let speed_before = ema.shaft.speed_rad_s;
-            let port = ema.drive(cmd, load, dt);
-            let accel = port.force_n / (moved);
-            load.stroke_rate_m_s += accel * dt;
-            load.stroke_m += load.stroke_rate_m_s * dt;
-            ema.complete(accel, load, dt);
+            step_on_mass(&mut ema, &mut load, load_mass, cmd, dt);
             let out = ema.outputs();
             work_in += out.motor_torque_n_m * 0.5 * (speed_before + ema.shaft.speed_rad_s) * dt;
             losses += out.transmission_loss_w * dt;
@@ -353,17 +355,12 @@ mod tests {
     fn compliant_levels_still_follow_the_designed_response_at_small_amplitude() {
         for level in [2u8, 3] {
             let mut ema = Ema::new(&compliant(level), 150.0).unwrap();
-            let moved = 150.0 + if level >= 3 { 2.0 } else { 0.0 };
             let mut load = StrokeState::default();
             ema.reset_to(load);
             let dt = 1e-5;
             let mut worst = 0.0f64;
             for i in 0..60_000 {
-                let port = ema.drive(0.001, load, dt);
-                let accel = port.force_n / moved;
-                load.stroke_rate_m_s += accel * dt;
-                load.stroke_m += load.stroke_rate_m_s * dt;
-                ema.complete(accel, load, dt);
+                step_on_mass(&mut ema, &mut load, 150.0, 0.001, dt);
                 let expected = 0.001 * closed_form_step(30.0, 0.7, 30.0, (i + 1) as f64 * dt);
                 worst = worst.max((load.stroke_m - expected).abs());
             }
@@ -530,11 +527,7 @@ mod tests {
         let dt = 1e-5;
         let mut worst = 0.0f64;
         for i in 0..60_000 {
-            let port = ema.drive(0.001, load, dt);
-            let accel = port.force_n / (150.0 + port.rigid_mass_kg);
-            load.stroke_rate_m_s += accel * dt;
-            load.stroke_m += load.stroke_rate_m_s * dt;
-            ema.complete(accel, load, dt);
+            step_on_mass(&mut ema, &mut load, 150.0, 0.001, dt);
             let expected = 0.001 * closed_form_step(30.0, 0.7, 30.0, (i + 1) as f64 * dt);
             worst = worst.max((load.stroke_m - expected).abs());
         }
@@ -555,11 +548,7 @@ mod tests {
         let (mut electrical_in, mut losses) = (0.0, 0.0);
         for i in 0..400_000 {
             let cmd = if i < 200_000 { 0.005 } else { -0.003 };
-            let port = ema.drive(cmd, load, dt);
-            let accel = port.force_n / moved;
-            load.stroke_rate_m_s += accel * dt;
-            load.stroke_m += load.stroke_rate_m_s * dt;
-            ema.complete(accel, load, dt);
+            step_on_mass(&mut ema, &mut load, load_mass, cmd, dt);
             let out = ema.outputs();
             electrical_in += out.electrical_power_w * dt;
             losses += (out.copper_loss_w + out.transmission_loss_w) * dt;
