@@ -36,8 +36,8 @@ pub struct EmaOutputs {
     pub electrical_power_w: f64,
     /// Power dissipated in the transmission, W.
     pub transmission_loss_w: f64,
-    /// Copper loss in the motor windings, W.
-    pub copper_loss_w: f64,
+    /// Motor losses: copper, and at level 3 also core, friction and magnet losses, W.
+    pub motor_loss_w: f64,
     /// A controller limit was active.
     pub limited: bool,
 }
@@ -119,7 +119,7 @@ impl Ema {
         self.out.torque_demand_n_m = control.torque_demand_n_m;
         self.out.motor_torque_n_m = motor.torque_n_m;
         self.out.electrical_power_w = motor.electrical_power_w;
-        self.out.copper_loss_w = motor.copper_loss_w;
+        self.out.motor_loss_w = motor.copper_loss_w + motor.iron_friction_magnet_loss_w;
         self.out.limited = control.limited;
         self.out.transmission_loss_w = self.coupling.loss_power_w;
         self.coupling.port
@@ -156,9 +156,9 @@ impl Ema {
         mechanical.max(self.pde.sampled_bandwidth_rad_s())
     }
 
-    /// Magnetic energy in the motor windings, J.
-    pub fn magnetic_energy_j(&self) -> f64 {
-        self.motor.magnetic_energy_j()
+    /// Energy stored in the motor (windings' magnetic energy, cogging potential), J.
+    pub fn motor_stored_energy_j(&self) -> f64 {
+        self.motor.stored_energy_j(self.shaft)
     }
 
     /// The latest outputs.
@@ -512,6 +512,7 @@ mod tests {
             d_inductance_h: Some(0.8e-3),
             q_inductance_h: Some(1.0e-3),
             flux_linkage_wb: Some(0.06),
+            losses: None,
         };
         p
     }
@@ -538,12 +539,21 @@ mod tests {
     /// energy + copper and transmission losses, within 0.5%.
     #[test]
     fn the_dq_chain_closes_its_energy_balance() {
-        let p = electric(6);
+        let mut with_losses = electric(6);
+        with_losses.motor.level = 3;
+        with_losses.motor.losses = Some(crate::motor::tests::losses());
+        for p in [electric(6), with_losses] {
+            dq_chain_energy_balance(&p);
+        }
+    }
+
+    fn dq_chain_energy_balance(p: &EmaParams) {
         let load_mass = 150.0;
         let moved = load_mass + 2.0;
-        let mut ema = Ema::new(&p, load_mass).unwrap();
+        let mut ema = Ema::new(p, load_mass).unwrap();
         let mut load = StrokeState::default();
         ema.reset_to(load);
+        let initial_stored = ema.motor_stored_energy_j();
         let dt = 1e-6;
         let (mut electrical_in, mut losses) = (0.0, 0.0);
         for i in 0..400_000 {
@@ -551,12 +561,13 @@ mod tests {
             step_on_mass(&mut ema, &mut load, load_mass, cmd, dt);
             let out = ema.outputs();
             electrical_in += out.electrical_power_w * dt;
-            losses += (out.copper_loss_w + out.transmission_loss_w) * dt;
+            losses += (out.motor_loss_w + out.transmission_loss_w) * dt;
         }
         let stored = ema.rotor_kinetic_energy_j()
             + 0.5 * moved * load.stroke_rate_m_s.powi(2)
             + ema.stored_energy_j(load)
-            + ema.magnetic_energy_j();
+            + ema.motor_stored_energy_j()
+            - initial_stored;
         let residual = electrical_in - stored - losses;
         assert!(losses > 0.0);
         assert!(

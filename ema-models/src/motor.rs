@@ -8,9 +8,17 @@
 //!   it turns into dq with its own rotor angle. The currents are integrated with implicit
 //!   (backward) Euler at the rotor speed of the start of the step: unconditionally stable,
 //!   first-order accurate in `dt·R/L`.
+//! - Level 3: level 2 plus, each as its own named loss (MSL `Machines.Losses` forms):
+//!   friction `P = P_ref·(|ω|/ω_ref)^k`; core loss as a conductance on the induced voltage
+//!   `v_m = v − R·i`, `P = P_ref·(r_h·ω_ref/|ω_e| + 1 − r_h)·(|v_m|/V_ref)²` (hysteresis ∝ f,
+//!   eddy currents ∝ f²), drawn as an extra current in phase with the terminal voltage;
+//!   permanent-magnet loss `P = P_ref·(c + (1 − c)·(|i|/I_ref)²)·|ω|/ω_ref` as a braking
+//!   torque; and cogging `τ = Σ T_k·sin(k·N_L·θ + φ_k)`, `N_L = lcm(slots, 2p)`, a
+//!   conservative torque with potential `Σ T_k/(k·N_L)·cos(k·N_L·θ + φ_k)`. The braking
+//!   torques are linear below 0.1% of their reference speeds, so they never chatter at rest.
 
 use crate::dq::{abc_to_dq, dq_to_abc};
-use crate::params::MotorParams;
+use crate::params::{MotorLossParams, MotorParams};
 use crate::pde::DriveOutput;
 
 /// Rotor motion.
@@ -31,6 +39,8 @@ pub struct MotorOutput {
     pub electrical_power_w: f64,
     /// Copper loss, W.
     pub copper_loss_w: f64,
+    /// Friction, core and magnet losses (level 3), W.
+    pub iron_friction_magnet_loss_w: f64,
     /// Phase currents, A (zero for level 1).
     pub phase_currents_a: [f64; 3],
 }
@@ -60,9 +70,109 @@ pub trait Motor {
             rotor_speed_rad_s: shaft.speed_rad_s,
         }
     }
-    /// Magnetic energy stored in the windings, J.
-    fn magnetic_energy_j(&self) -> f64 {
+    /// Energy stored in the motor: the windings' magnetic energy and the cogging potential, J.
+    fn stored_energy_j(&self, _shaft: ShaftState) -> f64 {
         0.0
+    }
+}
+
+/// Level 3's loss and cogging models, evaluated once per step.
+#[derive(Clone, Copy, Debug)]
+struct PmsmLosses {
+    friction_torque_ref: f64,
+    friction_ref_speed: f64,
+    friction_exponent: f64,
+    core_g_ref: f64,
+    core_ref_speed: f64,
+    core_hysteresis_ratio: f64,
+    magnet_torque_ref: f64,
+    magnet_ref_speed: f64,
+    magnet_ref_current: f64,
+    magnet_constant_share: f64,
+    cogging_order: f64,
+    cogging: [[f64; 2]; 8],
+    cogging_len: usize,
+}
+
+fn gcd(a: u32, b: u32) -> u32 {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
+}
+
+/// A braking torque `(P_ref/ω_ref)·f(|ω|)·sign(ω)`, made linear in ω below 0.1% of ω_ref.
+fn braking_torque(torque_at_ref: f64, ref_speed: f64, speed: f64, shape: impl Fn(f64) -> f64) -> f64 {
+    let linear_below = 1e-3 * ref_speed;
+    if speed.abs() >= linear_below {
+        torque_at_ref * shape(speed.abs() / ref_speed) * speed.signum()
+    } else {
+        torque_at_ref * shape(1e-3) * speed / linear_below
+    }
+}
+
+impl PmsmLosses {
+    fn new(p: &MotorLossParams, pole_pairs: u32) -> Self {
+        let mut cogging = [[0.0; 2]; 8];
+        for (slot, h) in cogging.iter_mut().zip(&p.cogging) {
+            *slot = *h;
+        }
+        let two_p = 2 * pole_pairs;
+        PmsmLosses {
+            friction_torque_ref: p.friction_ref_power_w / p.friction_ref_speed_rad_s,
+            friction_ref_speed: p.friction_ref_speed_rad_s,
+            friction_exponent: p.friction_exponent,
+            core_g_ref: p.core_ref_power_w / (1.5 * p.core_ref_voltage_v * p.core_ref_voltage_v),
+            core_ref_speed: p.core_ref_speed_rad_s,
+            core_hysteresis_ratio: p.core_hysteresis_ratio,
+            magnet_torque_ref: p.magnet_ref_power_w / p.magnet_ref_speed_rad_s,
+            magnet_ref_speed: p.magnet_ref_speed_rad_s,
+            magnet_ref_current: p.magnet_ref_current_a,
+            magnet_constant_share: p.magnet_constant_share,
+            cogging_order: f64::from(p.slots / gcd(p.slots, two_p) * two_p),
+            cogging,
+            cogging_len: p.cogging.len().min(8),
+        }
+    }
+
+    fn friction_torque(&self, speed: f64) -> f64 {
+        let k = self.friction_exponent;
+        braking_torque(self.friction_torque_ref, self.friction_ref_speed, speed, |x| x.powf(k - 1.0))
+    }
+
+    fn magnet_torque(&self, speed: f64, current: f64) -> f64 {
+        let c = self.magnet_constant_share;
+        let i = current / self.magnet_ref_current;
+        let share = c + (1.0 - c) * i * i;
+        braking_torque(self.magnet_torque_ref * share, self.magnet_ref_speed, speed, |_| 1.0)
+    }
+
+    /// Core conductance at electrical speed `w_e` (hysteresis part ∝ 1/|ω_e|, limited at 1%
+    /// of the reference speed).
+    fn core_conductance(&self, w_e: f64) -> f64 {
+        let w = w_e.abs().max(0.01 * self.core_ref_speed);
+        let r = self.core_hysteresis_ratio;
+        self.core_g_ref * (r * self.core_ref_speed / w + 1.0 - r)
+    }
+
+    fn cogging_torque(&self, angle: f64) -> f64 {
+        self.cogging[..self.cogging_len]
+            .iter()
+            .enumerate()
+            .map(|(k, h)| h[0] * ((k + 1) as f64 * self.cogging_order * angle + h[1]).sin())
+            .sum()
+    }
+
+    fn cogging_energy(&self, angle: f64) -> f64 {
+        self.cogging[..self.cogging_len]
+            .iter()
+            .enumerate()
+            .map(|(k, h)| {
+                let order = (k + 1) as f64 * self.cogging_order;
+                h[0] / order * (order * angle + h[1]).cos()
+            })
+            .sum()
     }
 }
 
@@ -98,8 +208,11 @@ pub struct PmsmDq {
     flux_wb: f64,
     id_a: f64,
     iq_a: f64,
+    /// Core-loss current (dq) drawn with the winding current, A.
+    core_current_dq_a: [f64; 2],
     /// Rotor angle the currents were last expressed at (for the phase-current feedback).
     theta_e_rad: f64,
+    losses: Option<PmsmLosses>,
 }
 
 impl PmsmDq {
@@ -114,13 +227,29 @@ impl PmsmDq {
             flux_wb: p.flux_linkage_wb.unwrap_or(0.0),
             id_a: 0.0,
             iq_a: 0.0,
+            core_current_dq_a: [0.0; 2],
             theta_e_rad: 0.0,
+            losses: if p.level >= 3 {
+                p.losses.as_ref().map(|l| PmsmLosses::new(l, p.pole_pairs.unwrap_or(1)))
+            } else {
+                None
+            },
         }
+    }
+
+    /// Cogging order `N_L = lcm(slots, 2·pole_pairs)` (level 3; 0 otherwise).
+    pub fn cogging_order(&self) -> f64 {
+        self.losses.map_or(0.0, |l| l.cogging_order)
     }
 
     /// dq currents, A.
     pub fn currents_dq_a(&self) -> [f64; 2] {
         [self.id_a, self.iq_a]
+    }
+
+    /// Phase currents at the terminals: winding plus core-loss current.
+    fn phase_currents(&self) -> [f64; 3] {
+        dq_to_abc([self.id_a + self.core_current_dq_a[0], self.iq_a + self.core_current_dq_a[1]], self.theta_e_rad)
     }
 
     /// Torque for dq currents: `1.5·p·(ψ_m·i_q + (L_d − L_q)·i_d·i_q)`.
@@ -149,13 +278,33 @@ impl Motor for PmsmDq {
         self.id_a = (b1 * a22 - a12 * b2) / det;
         self.iq_a = (a11 * b2 - a21 * b1) / det;
         self.theta_e_rad = theta_e;
-        let torque_n_m = self.torque_for(self.id_a, self.iq_a);
-        MotorOutput {
-            torque_n_m,
+        let electromagnetic = self.torque_for(self.id_a, self.iq_a);
+        let mut out = MotorOutput {
+            torque_n_m: electromagnetic,
             electrical_power_w: 1.5 * (v[0] * self.id_a + v[1] * self.iq_a),
             copper_loss_w: 1.5 * r * (self.id_a * self.id_a + self.iq_a * self.iq_a),
-            phase_currents_a: dq_to_abc([self.id_a, self.iq_a], theta_e),
+            iron_friction_magnet_loss_w: 0.0,
+            phase_currents_a: [0.0; 3],
+        };
+        self.core_current_dq_a = [0.0; 2];
+        if let Some(l) = self.losses {
+            let speed = shaft.speed_rad_s;
+            let friction = l.friction_torque(speed);
+            let magnet = l.magnet_torque(speed, self.id_a.hypot(self.iq_a));
+            // Core loss from the induced voltage, drawn in phase with the terminal voltage.
+            let induced = [v[0] - r * self.id_a, v[1] - r * self.iq_a];
+            let core_loss = 1.5 * l.core_conductance(w_e) * (induced[0] * induced[0] + induced[1] * induced[1]);
+            let v_sq = v[0] * v[0] + v[1] * v[1];
+            if v_sq > 0.0 {
+                let g = core_loss / (1.5 * v_sq);
+                self.core_current_dq_a = [g * v[0], g * v[1]];
+            }
+            out.torque_n_m = electromagnetic - friction - magnet + l.cogging_torque(shaft.angle_rad);
+            out.electrical_power_w += if v_sq > 0.0 { core_loss } else { 0.0 };
+            out.iron_friction_magnet_loss_w = (friction + magnet) * speed + if v_sq > 0.0 { core_loss } else { 0.0 };
         }
+        out.phase_currents_a = self.phase_currents();
+        out
     }
 
     fn rotor_inertia_kg_m2(&self) -> f64 {
@@ -164,23 +313,25 @@ impl Motor for PmsmDq {
 
     fn feedback(&self, shaft: ShaftState) -> MotorFeedback {
         MotorFeedback {
-            phase_currents_a: dq_to_abc([self.id_a, self.iq_a], self.theta_e_rad),
+            phase_currents_a: self.phase_currents(),
             rotor_angle_rad: shaft.angle_rad,
             rotor_speed_rad_s: shaft.speed_rad_s,
         }
     }
 
-    fn magnetic_energy_j(&self) -> f64 {
-        0.75 * (self.ld_h * self.id_a * self.id_a + self.lq_h * self.iq_a * self.iq_a)
+    fn stored_energy_j(&self, shaft: ShaftState) -> f64 {
+        let magnetic = 0.75 * (self.ld_h * self.id_a * self.id_a + self.lq_h * self.iq_a * self.iq_a);
+        magnetic + self.losses.map_or(0.0, |l| l.cogging_energy(shaft.angle_rad))
     }
 }
 
-/// The motor chosen by the configuration.
+/// The motor chosen by the configuration. Unboxed on purpose: models never allocate.
 #[derive(Clone, Copy, Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum MotorModel {
     /// Level 1.
     TorqueSource(TorqueSourceMotor),
-    /// Level 2.
+    /// Levels 2 and 3.
     Dq(PmsmDq),
 }
 
@@ -217,13 +368,13 @@ impl Motor for MotorModel {
         self.inner().feedback(shaft)
     }
 
-    fn magnetic_energy_j(&self) -> f64 {
-        self.inner().magnetic_energy_j()
+    fn stored_energy_j(&self, shaft: ShaftState) -> f64 {
+        self.inner().stored_energy_j(shaft)
     }
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn salient() -> MotorParams {
@@ -235,6 +386,7 @@ mod tests {
             d_inductance_h: Some(0.8e-3),
             q_inductance_h: Some(1.0e-3),
             flux_linkage_wb: Some(0.05),
+            losses: None,
         }
     }
 
@@ -279,5 +431,95 @@ mod tests {
         // Torque of a salient machine: reluctance term included.
         let torque = 1.5 * 4.0 * (psi * iq + (ld - lq) * id * iq);
         assert!((m.torque_for(m.id_a, m.iq_a) - torque).abs() < 1e-9);
+    }
+
+    pub(crate) fn losses() -> MotorLossParams {
+        MotorLossParams {
+            friction_ref_power_w: 20.0,
+            friction_ref_speed_rad_s: 500.0,
+            friction_exponent: 2.0,
+            core_ref_power_w: 30.0,
+            core_ref_voltage_v: 100.0,
+            core_ref_speed_rad_s: 2000.0,
+            core_hysteresis_ratio: 0.3,
+            magnet_ref_power_w: 5.0,
+            magnet_ref_speed_rad_s: 500.0,
+            magnet_ref_current_a: 40.0,
+            magnet_constant_share: 0.2,
+            slots: 12,
+            cogging: vec![[0.05, 0.3], [0.01, 0.0]],
+        }
+    }
+
+    fn level3() -> PmsmDq {
+        let mut p = salient();
+        p.level = 3;
+        p.losses = Some(losses());
+        PmsmDq::from_params(&p)
+    }
+
+    /// No current, rotor turned by hand: the torque is the cogging series with
+    /// N_L = lcm(12 slots, 2·4 poles) = 24, i.e. a period of 2π/24 and the given amplitudes.
+    #[test]
+    fn cogging_has_the_slot_pole_period_and_the_configured_amplitude() {
+        let mut m = level3();
+        assert_eq!(m.cogging_order(), 24.0);
+        let mut worst = 0.0f64;
+        for k in 0..2_000 {
+            let angle = k as f64 * 1e-3;
+            let out = m.step(
+                DriveOutput::PhaseVoltages { volts: [0.0; 3] },
+                ShaftState { angle_rad: angle, speed_rad_s: 0.0 },
+                1e-6,
+            );
+            let expected = 0.05 * (24.0 * angle + 0.3).sin() + 0.01 * (48.0 * angle).sin();
+            worst = worst.max((out.torque_n_m - expected).abs());
+            // Periodic in 2π/24.
+            let shifted = angle + std::f64::consts::TAU / 24.0;
+            let again = 0.05 * (24.0 * shifted + 0.3).sin() + 0.01 * (48.0 * shifted).sin();
+            assert!((again - expected).abs() < 1e-12);
+        }
+        assert!(worst < 1e-9, "cogging off by {worst} N·m");
+    }
+
+    /// Friction power P_ref·(ω/ω_ref)^k at constant speed: at half the reference speed with
+    /// k = 2, a quarter of P_ref.
+    #[test]
+    fn friction_loss_follows_its_power_law() {
+        let l = PmsmLosses::new(&losses(), 4);
+        let speed = 250.0;
+        assert!((l.friction_torque(speed) * speed - 20.0 / 4.0).abs() < 1e-12);
+        assert!((l.friction_torque(-speed) + l.friction_torque(speed)).abs() < 1e-15);
+        assert!(l.friction_torque(0.0) == 0.0);
+    }
+
+    /// Spinning with the terminal voltage equal to the back-EMF (so no winding current):
+    /// the core loss is P_ref·(r_h·ω_ref/ω_e + 1 − r_h)·(V/V_ref)²; at half the reference
+    /// speed (and so half the voltage) that is P_ref·(2·0.3 + 0.7)/4.
+    #[test]
+    fn core_loss_follows_the_hysteresis_and_eddy_current_law() {
+        for (w_e, expected) in [
+            (2000.0, 30.0 * (0.06f64 * 2000.0 / 100.0).powi(2)),
+            (1000.0, 30.0 * 1.3 * (0.06f64 * 1000.0 / 100.0).powi(2)),
+        ] {
+            let mut p = salient();
+            p.level = 3;
+            p.flux_linkage_wb = Some(0.06);
+            p.losses = Some(losses());
+            let mut m = PmsmDq::from_params(&p);
+            let speed = w_e / 4.0;
+            let mut shaft = ShaftState { angle_rad: 0.0, speed_rad_s: speed };
+            let mut out = MotorOutput::default();
+            for _ in 0..100 {
+                let volts = dq_to_abc([0.0, w_e * 0.06], 4.0 * shaft.angle_rad);
+                out = m.step(DriveOutput::PhaseVoltages { volts }, shaft, 1e-6);
+                shaft.angle_rad += speed * 1e-6;
+            }
+            assert!(m.id_a.abs() < 1e-6 && m.iq_a.abs() < 1e-6, "currents {} {}", m.id_a, m.iq_a);
+            let l = PmsmLosses::new(&losses(), 4);
+            let core =
+                out.iron_friction_magnet_loss_w - (l.friction_torque(speed) + l.magnet_torque(speed, 0.0)) * speed;
+            assert!((core - expected).abs() < 1e-3 * expected, "ω_e {w_e}: {core} W vs {expected} W");
+        }
     }
 }

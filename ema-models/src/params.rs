@@ -140,13 +140,98 @@ pub struct MotorParams {
     /// Level 2+: permanent-magnet flux linkage, Wb.
     #[serde(default)]
     pub flux_linkage_wb: Option<f64>,
+    /// Level 3: the loss and cogging records.
+    #[serde(default)]
+    pub losses: Option<MotorLossParams>,
+}
+
+/// Motor level 3: losses (after the Modelica Standard Library's machine losses) and cogging.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MotorLossParams {
+    /// Bearing/windage friction power at the reference speed, W.
+    pub friction_ref_power_w: f64,
+    /// Reference (mechanical) speed of the friction record, rad/s.
+    pub friction_ref_speed_rad_s: f64,
+    /// Friction power grows as speed^exponent (1: Coulomb-like, 2: viscous).
+    pub friction_exponent: f64,
+    /// Core loss at the reference induced voltage and electrical speed, W.
+    pub core_ref_power_w: f64,
+    /// Reference induced voltage (dq magnitude), V.
+    pub core_ref_voltage_v: f64,
+    /// Reference electrical speed of the core record, rad/s.
+    pub core_ref_speed_rad_s: f64,
+    /// Hysteresis share of the core loss at the reference speed, 0..=1 (rest: eddy currents).
+    pub core_hysteresis_ratio: f64,
+    /// Permanent-magnet loss at the reference speed and current, W.
+    pub magnet_ref_power_w: f64,
+    /// Reference (mechanical) speed of the magnet record, rad/s.
+    pub magnet_ref_speed_rad_s: f64,
+    /// Reference current (dq magnitude) of the magnet record, A.
+    pub magnet_ref_current_a: f64,
+    /// Share of the magnet loss that does not depend on current, 0..=1.
+    pub magnet_constant_share: f64,
+    /// Stator slots (cogging order `N_L = lcm(slots, 2·pole_pairs)`).
+    pub slots: u32,
+    /// Cogging harmonics k = 1, 2, ...: `[amplitude N·m, phase rad]`,
+    /// `τ_cog = Σ T_k·sin(k·N_L·θ + φ_k)`.
+    pub cogging: Vec<[f64; 2]>,
+}
+
+impl MotorLossParams {
+    /// Check values.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        non_negative("friction_ref_power_w", self.friction_ref_power_w)?;
+        positive("friction_ref_speed_rad_s", self.friction_ref_speed_rad_s)?;
+        if !(self.friction_exponent >= 1.0 && self.friction_exponent <= 3.0) {
+            return Err(ParamError::new(
+                "friction_exponent",
+                format!("must be in [1, 3], got {}", self.friction_exponent),
+            ));
+        }
+        non_negative("core_ref_power_w", self.core_ref_power_w)?;
+        positive("core_ref_voltage_v", self.core_ref_voltage_v)?;
+        positive("core_ref_speed_rad_s", self.core_ref_speed_rad_s)?;
+        share("core_hysteresis_ratio", self.core_hysteresis_ratio)?;
+        non_negative("magnet_ref_power_w", self.magnet_ref_power_w)?;
+        positive("magnet_ref_speed_rad_s", self.magnet_ref_speed_rad_s)?;
+        positive("magnet_ref_current_a", self.magnet_ref_current_a)?;
+        share("magnet_constant_share", self.magnet_constant_share)?;
+        if self.slots == 0 || self.slots > 1000 {
+            return Err(ParamError::new("slots", format!("must be 1..=1000, got {}", self.slots)));
+        }
+        if self.cogging.len() > 8 {
+            return Err(ParamError::new("cogging", "at most 8 harmonics"));
+        }
+        for (k, h) in self.cogging.iter().enumerate() {
+            if !h.iter().all(|v| v.is_finite()) || h[0] < 0.0 {
+                return Err(ParamError::new(
+                    format!("cogging[{k}]"),
+                    "needs a finite amplitude >= 0 and a finite phase",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn share(field: &str, value: f64) -> Result<(), ParamError> {
+    if (0.0..=1.0).contains(&value) {
+        Ok(())
+    } else {
+        Err(ParamError::new(field, format!("must be in [0, 1], got {value}")))
+    }
 }
 
 impl MotorParams {
     /// Check values.
     pub fn validate(&self) -> Result<(), ParamError> {
-        only_level("level", self.level, &[1, 2])?;
+        only_level("level", self.level, &[1, 2, 3])?;
         positive("rotor_inertia_kg_m2", self.rotor_inertia_kg_m2)?;
+        if self.level >= 3 {
+            let losses = self.losses.as_ref().ok_or_else(|| ParamError::new("losses", "is required by level 3"))?;
+            losses.validate().map_err(|e| e.within("losses"))?;
+        }
         if self.level >= 2 {
             let p = self.pole_pairs.ok_or_else(|| ParamError::new("pole_pairs", "is required by level 2"))?;
             if p == 0 || p > 64 {

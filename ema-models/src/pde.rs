@@ -273,6 +273,7 @@ mod tests {
             d_inductance_h: Some(1.0e-3),
             q_inductance_h: Some(1.0e-3),
             flux_linkage_wb: Some(0.05),
+            losses: None,
         }
     }
 

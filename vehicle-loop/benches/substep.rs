@@ -14,7 +14,16 @@ fn electric(a: &mut ActuatorConfig, transmission_level: u8) {
     a.pde.level = 3;
     a.pde.current_loop_bandwidth_rad_s = Some(2000.0);
     a.pde.dc_bus_voltage_v = Some(270.0);
-    a.motor.level = 2;
+    a.motor.level = 3;
+    a.motor.losses = BenchConfig::from_file(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../configs/callisto-hifi.toml"
+    )))
+    .expect("the shipped hi-fi config")
+    .actuator[0]
+        .motor
+        .losses
+        .clone();
     a.motor.pole_pairs = Some(4);
     a.motor.stator_resistance_ohm = Some(0.2);
     a.motor.d_inductance_h = Some(0.8e-3);
@@ -72,6 +81,6 @@ fn main() {
     for a in chain.actuator.iter_mut() {
         electric(a, 6);
     }
-    measure("PDE 3 / motor 2 / transmission 6", &chain, 1e-4);
-    measure("PDE 3 / motor 2 / transmission 6", &chain, 1e-6);
+    measure("PDE 3 / motor 3 / transmission 6", &chain, 1e-4);
+    measure("PDE 3 / motor 3 / transmission 6", &chain, 1e-6);
 }

@@ -96,7 +96,7 @@ fn a_step_too_large_for_the_chosen_levels_is_refused_with_the_largest_allowed() 
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// The shipped high-fidelity configuration (PDE 3 / motor 2 / transmission 6) loads, passes
+/// The shipped high-fidelity configuration (PDE 3 / motor 3 / transmission 6) loads, passes
 /// the step check and flies the stand-in's profile with clean E2E in both directions.
 #[test]
 fn the_high_fidelity_config_runs() {
