@@ -351,23 +351,30 @@ mod tests {
         }
     }
 
+    /// A 1 mm step on a 150 kg load for 0.6 s: the worst deviation from the designed
+    /// closed-form response, and the final stroke.
+    fn small_step_against_the_design(p: &EmaParams) -> (f64, f64) {
+        let mut ema = Ema::new(p, 150.0).unwrap();
+        let mut load = StrokeState::default();
+        ema.reset_to(load);
+        let dt = 1e-5;
+        let mut worst = 0.0f64;
+        for i in 0..60_000 {
+            step_on_mass(&mut ema, &mut load, 150.0, 0.001, dt);
+            let expected = 0.001 * closed_form_step(30.0, 0.7, 30.0, (i + 1) as f64 * dt);
+            worst = worst.max((load.stroke_m - expected).abs());
+        }
+        (worst, load.stroke_m)
+    }
+
     #[test]
     fn compliant_levels_still_follow_the_designed_response_at_small_amplitude() {
         for level in [2u8, 3] {
-            let mut ema = Ema::new(&compliant(level), 150.0).unwrap();
-            let mut load = StrokeState::default();
-            ema.reset_to(load);
-            let dt = 1e-5;
-            let mut worst = 0.0f64;
-            for i in 0..60_000 {
-                step_on_mass(&mut ema, &mut load, 150.0, 0.001, dt);
-                let expected = 0.001 * closed_form_step(30.0, 0.7, 30.0, (i + 1) as f64 * dt);
-                worst = worst.max((load.stroke_m - expected).abs());
-            }
+            let (worst, final_stroke) = small_step_against_the_design(&compliant(level));
             // The 740 rad/s transmission mode is 25x the loop: a few % of the step at most,
             // more for level 2, whose efficiency loss lowers the loop gain while driving.
             assert!(worst < 0.08 * 0.001, "level {level}: worst deviation {worst} m");
-            assert!((load.stroke_m - 0.001).abs() < 0.01 * 0.001, "level {level}: final {}", load.stroke_m);
+            assert!((final_stroke - 0.001).abs() < 0.01 * 0.001, "level {level}: final {final_stroke}");
         }
     }
 
@@ -504,16 +511,7 @@ mod tests {
             dc_bus_voltage_v: Some(270.0),
             ..PdeParams::default()
         };
-        p.motor = MotorParams {
-            level: 2,
-            rotor_inertia_kg_m2: 1.5e-4,
-            pole_pairs: Some(4),
-            stator_resistance_ohm: Some(0.2),
-            d_inductance_h: Some(0.8e-3),
-            q_inductance_h: Some(1.0e-3),
-            flux_linkage_wb: Some(0.06),
-            losses: None,
-        };
+        p.motor = MotorParams { flux_linkage_wb: Some(0.06), ..crate::motor::tests::salient() };
         p
     }
 
@@ -521,17 +519,7 @@ mod tests {
     /// stroke loop (30 rad/s), so the stroke still follows the designed response closely.
     #[test]
     fn the_dq_chain_follows_the_designed_stroke_response() {
-        let p = electric(1);
-        let mut ema = Ema::new(&p, 150.0).unwrap();
-        let mut load = StrokeState::default();
-        ema.reset_to(load);
-        let dt = 1e-5;
-        let mut worst = 0.0f64;
-        for i in 0..60_000 {
-            step_on_mass(&mut ema, &mut load, 150.0, 0.001, dt);
-            let expected = 0.001 * closed_form_step(30.0, 0.7, 30.0, (i + 1) as f64 * dt);
-            worst = worst.max((load.stroke_m - expected).abs());
-        }
+        let (worst, _) = small_step_against_the_design(&electric(1));
         assert!(worst < 0.03 * 0.001, "worst deviation {worst} m");
     }
 

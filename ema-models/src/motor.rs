@@ -377,7 +377,7 @@ impl Motor for MotorModel {
 pub(crate) mod tests {
     use super::*;
 
-    fn salient() -> MotorParams {
+    pub(crate) fn salient() -> MotorParams {
         MotorParams {
             level: 2,
             rotor_inertia_kg_m2: 1.5e-4,
