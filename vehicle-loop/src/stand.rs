@@ -155,6 +155,10 @@ pub struct TestStand {
     com_body_m: Vector3<f64>,
     gravity_m_s2: Vector3<f64>,
     hard_stop: HardStopConfig,
+    /// Smaller of the nozzle's own inertias about the two gimbal axes, kg·m².
+    stop_inertia_kg_m2: f64,
+    /// The load's inertia seen along each stroke at zero deflection, kg.
+    load_mass_kg: [f64; 2],
     q: Vector2<f64>,
     qd: Vector2<f64>,
     kin: [StrokeKinematics; 2],
@@ -173,10 +177,12 @@ impl TestStand {
         let mass_matrix = angular_jacobian(zero).transpose() * inertia * angular_jacobian(zero);
         let inv =
             mass_matrix.try_inverse().ok_or_else(|| ema_models::ParamError::new("stand.nozzle", "singular inertia"))?;
+        let neutral = [stroke_kinematics(&geometry[0], zero, zero), stroke_kinematics(&geometry[1], zero, zero)];
         let mut emas = Vec::with_capacity(2);
-        for (k, (a, g)) in actuators.iter().zip(&geometry).enumerate() {
+        let mut load_mass_kg = [0.0; 2];
+        for (k, (a, kin)) in actuators.iter().zip(&neutral).enumerate() {
             // The load's inertia seen along this stroke at zero deflection: 1/(a M⁻¹ aᵀ).
-            let jac = stroke_kinematics(g, zero, zero).jacobian;
+            let jac = kin.jacobian;
             let compliance = (jac * inv * jac.transpose())[0];
             if !(compliance.is_finite() && compliance > 0.0) {
                 return Err(ema_models::ParamError::new(
@@ -184,12 +190,10 @@ impl TestStand {
                     "the actuator has no lever arm about the gimbal",
                 ));
             }
-            emas.push(Ema::new(&a.ema_params(), 1.0 / compliance).map_err(|e| e.within(&format!("actuator[{k}]")))?);
+            load_mass_kg[k] = 1.0 / compliance;
+            emas.push(Ema::new(&a.ema_params(), load_mass_kg[k]).map_err(|e| e.within(&format!("actuator[{k}]")))?);
         }
-        let jac = Matrix2::from_rows(&[
-            stroke_kinematics(&geometry[0], zero, zero).jacobian,
-            stroke_kinematics(&geometry[1], zero, zero).jacobian,
-        ]);
+        let jac = Matrix2::from_rows(&[neutral[0].jacobian, neutral[1].jacobian]);
         if jac.determinant().abs() < 1e-6 {
             return Err(ema_models::ParamError::new(
                 "actuator",
@@ -204,9 +208,11 @@ impl TestStand {
             com_body_m: Vector3::new(stand.nozzle.com_offset_m, 0.0, 0.0),
             gravity_m_s2: Vector3::from(stand.gravity_m_s2),
             hard_stop: stand.hard_stop.clone(),
+            stop_inertia_kg_m2: mass_matrix[(0, 0)].min(mass_matrix[(1, 1)]),
+            load_mass_kg,
             q: zero,
             qd: zero,
-            kin: [stroke_kinematics(&geometry[0], zero, zero), stroke_kinematics(&geometry[1], zero, zero)],
+            kin: neutral,
         };
         stand.reset();
         Ok(stand)
@@ -217,17 +223,11 @@ impl TestStand {
     /// its frequency error is below 0.2% (error ≈ (ω·dt)²/24).
     pub fn max_step_s(&self) -> (f64, String) {
         const OMEGA_DT: f64 = 0.2;
-        let zero = Vector2::zeros();
-        let mass_matrix = angular_jacobian(zero).transpose() * self.inertia * angular_jacobian(zero);
-        let inv = mass_matrix.try_inverse().unwrap_or_else(Matrix2::identity);
-        let stop_inertia = mass_matrix[(0, 0)].min(mass_matrix[(1, 1)]);
         let mut worst = (
-            OMEGA_DT / (self.hard_stop.stiffness_n_m_per_rad / stop_inertia).sqrt(),
+            OMEGA_DT / (self.hard_stop.stiffness_n_m_per_rad / self.stop_inertia_kg_m2).sqrt(),
             "the gimbal hard stops".to_string(),
         );
-        for (k, ema) in self.emas.iter().enumerate() {
-            let jac = self.kin[k].jacobian;
-            let load_mass = 1.0 / (jac * inv * jac.transpose())[0];
+        for (k, (ema, load_mass)) in self.emas.iter().zip(self.load_mass_kg).enumerate() {
             let omega = ema.highest_frequency_rad_s(load_mass);
             if omega > 0.0 && OMEGA_DT / omega < worst.0 {
                 worst = (OMEGA_DT / omega, format!("actuator[{k}]'s models (a {omega:.0} rad/s mode or sampled loop)"));
