@@ -254,12 +254,16 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
     if let Some(writer) = writer {
         writer.finish().map_err(|e| AppError::Output(format!("writing the run's logs: {e}")))?;
     }
-    let tracking = bench.tracking();
-    let rx = bench.protocol().counters();
-    let tx_clamped = bench.protocol().tx_clamped();
-    print_summary(&plan, &report, &tracking, &rx, tx_clamped, standin.as_ref());
+    let outcome = RunOutcome {
+        report,
+        tracking: bench.tracking(),
+        rx: bench.protocol().counters(),
+        tx_clamped: bench.protocol().tx_clamped(),
+        standin,
+    };
+    print_summary(&plan, &outcome);
     if let Some(dir) = &args.out {
-        write_summary_json(dir, &plan, &report, &tracking, &rx, tx_clamped, standin.as_ref())?;
+        write_summary_json(dir, &plan, &outcome)?;
     }
     let stopped_early = report.stop_reason == StopReason::SyncTimeout && plan.cycles.is_some();
     Ok(if stopped_early { ExitCode::from(3) } else { ExitCode::SUCCESS })
@@ -298,14 +302,17 @@ fn us(ns: f64) -> String {
     format!("{:.1}", ns / 1000.0)
 }
 
-fn print_summary(
-    plan: &RunPlan,
-    r: &RunReport,
-    t: &Tracking,
-    rx: &RxCounters,
+/// Everything a finished run reports, for the terminal summary and `summary.json`.
+struct RunOutcome {
+    report: RunReport,
+    tracking: Tracking,
+    rx: RxCounters,
     tx_clamped: u64,
-    standin: Option<&StandinReport>,
-) {
+    standin: Option<StandinReport>,
+}
+
+fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
+    let RunOutcome { report: r, tracking: t, rx, tx_clamped, standin } = outcome;
     let period = plan.config.loop_.period_s;
     println!(
         "run: {} cycles ({:.3} s model time) on {}, {} clock, period {} ms, {} substeps; stopped: {:?}",
@@ -360,15 +367,8 @@ fn print_summary(
     }
 }
 
-fn write_summary_json(
-    dir: &Path,
-    plan: &RunPlan,
-    r: &RunReport,
-    t: &Tracking,
-    rx: &RxCounters,
-    tx_clamped: u64,
-    standin: Option<&StandinReport>,
-) -> Result<(), AppError> {
+fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Result<(), AppError> {
+    let RunOutcome { report: r, tracking: t, rx, tx_clamped, standin } = outcome;
     let summary = json!({
         "cycles": r.cycles,
         "clock": clock_name(plan.clock),
