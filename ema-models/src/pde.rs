@@ -277,8 +277,8 @@ mod tests {
         }
     }
 
-    fn run_current_loop(speed_rad_s: f64, torque_demand: f64, dc_bus_v: f64, steps: usize) -> (Vec<f64>, f64) {
-        use crate::motor::{Motor, PmsmDq, ShaftState};
+    /// A level-3 drive (ω_c = 2000 rad/s) on a bus of `dc_bus_v`, and its level-2 motor.
+    fn drive_and_motor(dc_bus_v: f64) -> (FieldOrientedDrive, crate::motor::PmsmDq) {
         let pde = PdeParams {
             level: 3,
             current_loop_bandwidth_rad_s: Some(2000.0),
@@ -286,8 +286,12 @@ mod tests {
             ..PdeParams::default()
         };
         let mp = motor_params();
-        let mut drive = FieldOrientedDrive::new(&pde, &mp);
-        let mut motor = PmsmDq::from_params(&mp);
+        (FieldOrientedDrive::new(&pde, &mp), crate::motor::PmsmDq::from_params(&mp))
+    }
+
+    fn run_current_loop(speed_rad_s: f64, torque_demand: f64, dc_bus_v: f64, steps: usize) -> (Vec<f64>, f64) {
+        use crate::motor::{Motor, ShaftState};
+        let (mut drive, mut motor) = drive_and_motor(dc_bus_v);
         let mut shaft = ShaftState { angle_rad: 0.3, speed_rad_s };
         let dt = 1e-6;
         let mut iq = Vec::with_capacity(steps);
@@ -319,21 +323,13 @@ mod tests {
 
     /// On a low DC bus at speed the back-EMF eats the voltage: the applied dq voltage never
     /// exceeds V_dc/√3 and sits at it while the demand is out of reach; the integrators do
-    /// not wind up, so once the demand is reachable again the current follows it within a
-    /// few time constants 1/ω_c.
+    /// not wind up, so once the demand is reachable again the voltage leaves the limit at
+    /// once and the current settles on the new demand.
     #[test]
     fn level_3_voltage_is_limited_by_the_dc_bus_without_windup() {
-        use crate::motor::{Motor, PmsmDq, ShaftState};
+        use crate::motor::{Motor, ShaftState};
         let dc_bus = 108.0;
-        let pde = PdeParams {
-            level: 3,
-            current_loop_bandwidth_rad_s: Some(2000.0),
-            dc_bus_voltage_v: Some(dc_bus),
-            ..PdeParams::default()
-        };
-        let mp = motor_params();
-        let mut drive = FieldOrientedDrive::new(&pde, &mp);
-        let mut motor = PmsmDq::from_params(&mp);
+        let (mut drive, mut motor) = drive_and_motor(dc_bus);
         let speed = 300.0; // ω_e = 1200 rad/s: back-EMF ψ·ω_e = 60 V of the 62.4 V available
         let mut shaft = ShaftState { angle_rad: 0.0, speed_rad_s: speed };
         let (dt, v_max) = (1e-6, dc_bus / 3f64.sqrt());
