@@ -275,12 +275,10 @@ impl<B: Bus> Runner<B> {
             }
             // Wake at least every 100 ms to notice the stop flag.
             let wait = Duration::from_nanos(u64::try_from(left_ns).unwrap_or(0)).min(Duration::from_millis(100));
-            match self.bus.wait_readable(wait) {
-                Ok(_) => {}
-                Err(BusError::InterfaceDown) | Err(_) => {
-                    self.counters.rx_errors += 1;
-                    std::thread::sleep(wait.min(Duration::from_millis(10)));
-                }
+            if self.bus.wait_readable(wait).is_err() {
+                // Counted; a short pause keeps a failing bus from spinning the loop.
+                self.counters.rx_errors += 1;
+                std::thread::sleep(wait.min(Duration::from_millis(10)));
             }
             if self.bus.is_closed() {
                 return Err(StopReason::PeerClosed);
