@@ -149,11 +149,17 @@ impl Ema {
         self.transmission.stored_energy_j(self.shaft, load)
     }
 
-    /// Highest natural frequency the transmission adds against a load of mass `load_mass_kg`
-    /// along the stroke, rad/s (0 when rigid): the step size must resolve it.
-    pub fn highest_frequency_rad_s(&self, load_mass_kg: f64) -> f64 {
+    /// Fastest rate the step size must resolve against a load of mass `load_mass_kg` along
+    /// the stroke, rad/s (0 when none), and what sets it: the transmission's highest natural
+    /// frequency or the drive's sampled loop or carrier.
+    pub fn fastest_rate_rad_s(&self, load_mass_kg: f64) -> (f64, &'static str) {
         let mechanical = self.transmission.highest_frequency_rad_s(self.motor.rotor_inertia_kg_m2(), load_mass_kg);
-        mechanical.max(self.pde.sampled_bandwidth_rad_s())
+        let drive = self.pde.fastest_rate_rad_s();
+        if drive.0 > mechanical {
+            drive
+        } else {
+            (mechanical, "transmission mode")
+        }
     }
 
     /// Energy stored in the motor (windings' magnetic energy, cogging potential), J.
@@ -353,13 +359,12 @@ mod tests {
 
     /// A 1 mm step on a 150 kg load for 0.6 s: the worst deviation from the designed
     /// closed-form response, and the final stroke.
-    fn small_step_against_the_design(p: &EmaParams) -> (f64, f64) {
+    fn small_step_against_the_design(p: &EmaParams, dt: f64) -> (f64, f64) {
         let mut ema = Ema::new(p, 150.0).unwrap();
         let mut load = StrokeState::default();
         ema.reset_to(load);
-        let dt = 1e-5;
         let mut worst = 0.0f64;
-        for i in 0..60_000 {
+        for i in 0..(0.6 / dt).round() as usize {
             step_on_mass(&mut ema, &mut load, 150.0, 0.001, dt);
             let expected = 0.001 * closed_form_step(30.0, 0.7, 30.0, (i + 1) as f64 * dt);
             worst = worst.max((load.stroke_m - expected).abs());
@@ -370,7 +375,7 @@ mod tests {
     #[test]
     fn compliant_levels_still_follow_the_designed_response_at_small_amplitude() {
         for level in [2u8, 3] {
-            let (worst, final_stroke) = small_step_against_the_design(&compliant(level));
+            let (worst, final_stroke) = small_step_against_the_design(&compliant(level), 1e-5);
             // The 740 rad/s transmission mode is 25x the loop: a few % of the step at most,
             // more for level 2, whose efficiency loss lowers the loop gain while driving.
             assert!(worst < 0.08 * 0.001, "level {level}: worst deviation {worst} m");
@@ -519,7 +524,7 @@ mod tests {
     /// stroke loop (30 rad/s), so the stroke still follows the designed response closely.
     #[test]
     fn the_dq_chain_follows_the_designed_stroke_response() {
-        let (worst, _) = small_step_against_the_design(&electric(1));
+        let (worst, _) = small_step_against_the_design(&electric(1), 1e-5);
         assert!(worst < 0.03 * 0.001, "worst deviation {worst} m");
     }
 
@@ -533,6 +538,32 @@ mod tests {
         for p in [electric(6), with_losses] {
             dq_chain_energy_balance(&p);
         }
+    }
+
+    /// The same balance with PDE 4: the switched leg voltages feed the motor through their
+    /// step means, and the (ideal) inverter loses nothing, so the motor terminals' energy is
+    /// the DC bus's.
+    #[test]
+    fn the_pwm_chain_closes_its_energy_balance() {
+        let mut p = electric(6);
+        p.motor.level = 3;
+        p.motor.losses = Some(crate::motor::tests::losses());
+        p.pde.level = 4;
+        p.pde.carrier_frequency_hz = Some(20e3);
+        p.pde.dead_time_s = Some(1e-6);
+        dq_chain_energy_balance(&p);
+    }
+
+    /// PDE 4 / motor 2 / rigid screw follows the designed stroke response as closely as PDE 3:
+    /// the switching ripple averages out in the mechanics.
+    #[test]
+    fn the_pwm_chain_follows_the_designed_stroke_response() {
+        let mut p = electric(1);
+        p.pde.level = 4;
+        p.pde.carrier_frequency_hz = Some(20e3);
+        p.pde.dead_time_s = Some(1e-6);
+        let (worst, _) = small_step_against_the_design(&p, 1e-6);
+        assert!(worst < 0.03 * 0.001, "worst deviation {worst} m");
     }
 
     fn dq_chain_energy_balance(p: &EmaParams) {

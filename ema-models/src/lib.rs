@@ -19,6 +19,7 @@ pub mod ema;
 pub mod motor;
 pub mod params;
 pub mod pde;
+pub mod pwm;
 pub mod transmission;
 
 pub use controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};

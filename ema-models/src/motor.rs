@@ -5,9 +5,12 @@
 //!   `v_d = R·i_d + L_d·di_d/dt − ω_e·L_q·i_q`,
 //!   `v_q = R·i_q + L_q·di_q/dt + ω_e·(L_d·i_d + ψ_m)`,
 //!   `τ = 1.5·p·(ψ_m·i_q + (L_d − L_q)·i_d·i_q)`, `ω_e = p·ω`, fed with phase voltages that
-//!   it turns into dq with its own rotor angle. The currents are integrated with implicit
-//!   (backward) Euler at the rotor speed of the start of the step: unconditionally stable,
-//!   first-order accurate in `dt·R/L`.
+//!   it turns into dq with its own rotor angle. The currents are integrated with the
+//!   trapezoidal rule (implicit, A-stable, second order) at the rotor speed of the start of
+//!   the step; torque, losses and power use the step's mean current `(i₀ + i₁)/2`, so the
+//!   terminal energy `1.5·v·ī·dt` splits exactly into copper loss, the change of magnetic
+//!   energy and mechanical work. (Backward Euler would dissipate `0.75·L·Δi²` per step of
+//!   numerical energy: negligible for smooth voltages, a few % under PWM ripple.)
 //! - Level 3: level 2 plus, each as its own named loss (MSL `Machines.Losses` forms):
 //!   friction `P = P_ref·(|ω|/ω_ref)^k`; core loss as a conductance on the induced voltage
 //!   `v_m = v − R·i`, `P = P_ref·(r_h·ω_ref/|ω_e| + 1 − r_h)·(|v_m|/V_ref)²` (hysteresis ∝ f,
@@ -266,23 +269,25 @@ impl Motor for PmsmDq {
             DriveOutput::PhaseVoltages { volts } => abc_to_dq(volts, theta_e),
             DriveOutput::Torque { .. } => [0.0, 0.0],
         };
-        // Backward Euler: [[L_d/dt + R, −ω_e·L_q], [ω_e·L_d, L_q/dt + R]]·i' = rhs.
+        // Trapezoidal: v = R·ī + L·Δi/dt + ω_e-terms(ī), with ī = (i₀ + i₁)/2.
         let (r, ld, lq) = (self.resistance_ohm, self.ld_h, self.lq_h);
-        let a11 = ld / dt + r;
-        let a12 = -w_e * lq;
-        let a21 = w_e * ld;
-        let a22 = lq / dt + r;
-        let b1 = ld / dt * self.id_a + v[0];
-        let b2 = lq / dt * self.iq_a + v[1] - w_e * self.flux_wb;
+        let (id0, iq0) = (self.id_a, self.iq_a);
+        let a11 = ld / dt + 0.5 * r;
+        let a12 = -0.5 * w_e * lq;
+        let a21 = 0.5 * w_e * ld;
+        let a22 = lq / dt + 0.5 * r;
+        let b1 = v[0] + (ld / dt - 0.5 * r) * id0 + 0.5 * w_e * lq * iq0;
+        let b2 = v[1] - w_e * self.flux_wb + (lq / dt - 0.5 * r) * iq0 - 0.5 * w_e * ld * id0;
         let det = a11 * a22 - a12 * a21;
         self.id_a = (b1 * a22 - a12 * b2) / det;
         self.iq_a = (a11 * b2 - a21 * b1) / det;
         self.theta_e_rad = theta_e;
-        let electromagnetic = self.torque_for(self.id_a, self.iq_a);
+        let (id, iq) = (0.5 * (id0 + self.id_a), 0.5 * (iq0 + self.iq_a));
+        let electromagnetic = self.torque_for(id, iq);
         let mut out = MotorOutput {
             torque_n_m: electromagnetic,
-            electrical_power_w: 1.5 * (v[0] * self.id_a + v[1] * self.iq_a),
-            copper_loss_w: 1.5 * r * (self.id_a * self.id_a + self.iq_a * self.iq_a),
+            electrical_power_w: 1.5 * (v[0] * id + v[1] * iq),
+            copper_loss_w: 1.5 * r * (id * id + iq * iq),
             iron_friction_magnet_loss_w: 0.0,
             phase_currents_a: [0.0; 3],
         };
@@ -290,9 +295,9 @@ impl Motor for PmsmDq {
         if let Some(l) = self.losses {
             let speed = shaft.speed_rad_s;
             let friction = l.friction_torque(speed);
-            let magnet = l.magnet_torque(speed, self.id_a.hypot(self.iq_a));
+            let magnet = l.magnet_torque(speed, id.hypot(iq));
             // Core loss from the induced voltage, drawn in phase with the terminal voltage.
-            let induced = [v[0] - r * self.id_a, v[1] - r * self.iq_a];
+            let induced = [v[0] - r * id, v[1] - r * iq];
             let core_loss = 1.5 * l.core_conductance(w_e) * (induced[0] * induced[0] + induced[1] * induced[1]);
             let v_sq = v[0] * v[0] + v[1] * v[1];
             if v_sq > 0.0 {

@@ -72,8 +72,10 @@ impl ControllerParams {
 
 /// Power drive electronics. Level 1: the torque demand passes straight to the motor.
 /// Level 2: second-order torque dynamics set by the current loop's natural frequency
-/// and damping.
-#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+/// and damping. Level 3: dq current PI loops and an ideal voltage source limited by the
+/// DC bus. Level 4: level 3's loops sampled once per carrier period driving a two-level
+/// inverter by PWM, with dead time.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PdeParams {
     /// Fidelity level (paper section 5.3).
@@ -87,19 +89,79 @@ pub struct PdeParams {
     /// Level 3: bandwidth of the d and q current PI loops, rad/s (gains from Rs and L).
     #[serde(default)]
     pub current_loop_bandwidth_rad_s: Option<f64>,
-    /// Level 3: DC bus voltage feeding the (ideal) inverter, V.
+    /// Levels 3–4: DC bus voltage feeding the inverter, V.
     #[serde(default)]
     pub dc_bus_voltage_v: Option<f64>,
+    /// Level 4: PWM carrier (switching) frequency, Hz. The current loop runs once per carrier period.
+    #[serde(default)]
+    pub carrier_frequency_hz: Option<f64>,
+    /// Level 4: inverter dead time (both switches of a leg off after each command edge), s.
+    #[serde(default)]
+    pub dead_time_s: Option<f64>,
+    /// Level 4: add the dead time's lost volt-seconds back to each leg's reference, by the
+    /// sign of its reference current (what EMA drives do); `false` shows the raw distortion.
+    #[serde(default = "default_true")]
+    pub dead_time_compensation: bool,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+impl Default for PdeParams {
+    /// Level 1, nothing else set; dead-time compensation on, as when read from TOML.
+    fn default() -> Self {
+        PdeParams {
+            level: 1,
+            current_loop_natural_frequency_rad_s: None,
+            current_loop_damping_ratio: None,
+            current_loop_bandwidth_rad_s: None,
+            dc_bus_voltage_v: None,
+            carrier_frequency_hz: None,
+            dead_time_s: None,
+            dead_time_compensation: true,
+        }
+    }
 }
 
 impl PdeParams {
     /// Check values.
     pub fn validate(&self) -> Result<(), ParamError> {
-        only_level("level", self.level, &[1, 2, 3])?;
-        if self.level == 3 {
-            let w = required("current_loop_bandwidth_rad_s", self.current_loop_bandwidth_rad_s, 3)?;
+        only_level("level", self.level, &[1, 2, 3, 4])?;
+        if self.level >= 3 {
+            let w = required("current_loop_bandwidth_rad_s", self.current_loop_bandwidth_rad_s, self.level)?;
             positive("current_loop_bandwidth_rad_s", w)?;
-            positive("dc_bus_voltage_v", required("dc_bus_voltage_v", self.dc_bus_voltage_v, 3)?)?;
+            positive("dc_bus_voltage_v", required("dc_bus_voltage_v", self.dc_bus_voltage_v, self.level)?)?;
+        }
+        if self.level == 4 {
+            let w = self.current_loop_bandwidth_rad_s.unwrap_or(0.0);
+            let f = required("carrier_frequency_hz", self.carrier_frequency_hz, 4)?;
+            if !(f.is_finite() && (MIN_CARRIER_HZ..=MAX_CARRIER_HZ).contains(&f)) {
+                return Err(ParamError::new(
+                    "carrier_frequency_hz",
+                    format!("must be within {MIN_CARRIER_HZ}..={MAX_CARRIER_HZ} Hz, got {f}"),
+                ));
+            }
+            // The PI loops are sampled once per carrier period: keep ω_c·T_c small so the
+            // sampled loop stays the first-order loop it was designed as.
+            let w_max = MAX_CURRENT_LOOP_OMEGA_T * f;
+            if w > w_max {
+                return Err(ParamError::new(
+                    "current_loop_bandwidth_rad_s",
+                    format!(
+                        "{w} rad/s is too fast for a {f} Hz carrier (the loop is sampled once per period): \
+                         at most {w_max:.0} rad/s"
+                    ),
+                ));
+            }
+            let td = required("dead_time_s", self.dead_time_s, 4)?;
+            let td_max = MAX_DEAD_TIME_SHARE / f;
+            if !(td.is_finite() && (0.0..=td_max).contains(&td)) {
+                return Err(ParamError::new(
+                    "dead_time_s",
+                    format!("must be within 0..={td_max:e} s (5% of the carrier period), got {td}"),
+                ));
+            }
         }
         if self.level == 2 {
             let w = required("current_loop_natural_frequency_rad_s", self.current_loop_natural_frequency_rad_s, 2)?;
@@ -110,6 +172,15 @@ impl PdeParams {
         Ok(())
     }
 }
+
+/// Carrier frequencies accepted by PDE level 4, Hz: around the 10–20 kHz of EMA drives.
+pub const MIN_CARRIER_HZ: f64 = 1.0e3;
+/// See [`MIN_CARRIER_HZ`].
+pub const MAX_CARRIER_HZ: f64 = 1.0e5;
+/// Largest `ω_c·T_c` for the current loop sampled once per carrier period.
+pub const MAX_CURRENT_LOOP_OMEGA_T: f64 = 0.2;
+/// Largest dead time as a share of the carrier period.
+pub const MAX_DEAD_TIME_SHARE: f64 = 0.05;
 
 /// A parameter that a level needs.
 pub(crate) fn required(field: &str, value: Option<f64>, level: u8) -> Result<f64, ParamError> {
@@ -399,5 +470,86 @@ impl EmaParams {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pwm_drive() -> PdeParams {
+        PdeParams {
+            level: 4,
+            current_loop_bandwidth_rad_s: Some(2000.0),
+            dc_bus_voltage_v: Some(270.0),
+            carrier_frequency_hz: Some(20e3),
+            dead_time_s: Some(1e-6),
+            ..PdeParams::default()
+        }
+    }
+
+    fn error(p: PdeParams) -> String {
+        p.validate().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_complete_level_4_record_is_accepted() {
+        pwm_drive().validate().unwrap();
+    }
+
+    #[test]
+    fn level_4_needs_its_carrier_and_dead_time() {
+        let msg = error(PdeParams { carrier_frequency_hz: None, ..pwm_drive() });
+        assert!(msg.contains("carrier_frequency_hz") && msg.contains("required by level 4"), "{msg}");
+        let msg = error(PdeParams { dead_time_s: None, ..pwm_drive() });
+        assert!(msg.contains("dead_time_s") && msg.contains("required by level 4"), "{msg}");
+        let msg = error(PdeParams { dc_bus_voltage_v: None, ..pwm_drive() });
+        assert!(msg.contains("dc_bus_voltage_v"), "{msg}");
+    }
+
+    #[test]
+    fn level_4_refuses_a_carrier_out_of_range_and_too_long_a_dead_time() {
+        for f in [500.0, 2e5, f64::NAN] {
+            let msg = error(PdeParams { carrier_frequency_hz: Some(f), ..pwm_drive() });
+            assert!(msg.contains("carrier_frequency_hz") && msg.contains("1000..=100000"), "{msg}");
+        }
+        // 5% of 50 µs is 2.5 µs.
+        let msg = error(PdeParams { dead_time_s: Some(3e-6), ..pwm_drive() });
+        assert!(msg.contains("dead_time_s") && msg.contains("2.5e-6"), "{msg}");
+        assert!(PdeParams { dead_time_s: Some(2.4e-6), ..pwm_drive() }.validate().is_ok());
+        let msg = error(PdeParams { dead_time_s: Some(-1e-7), ..pwm_drive() });
+        assert!(msg.contains("dead_time_s"), "{msg}");
+    }
+
+    /// The current loop runs once per carrier period: ω_c·T_c ≤ 0.2, 4000 rad/s at 20 kHz.
+    #[test]
+    fn level_4_refuses_a_current_loop_too_fast_for_its_carrier() {
+        let msg = error(PdeParams { current_loop_bandwidth_rad_s: Some(4100.0), ..pwm_drive() });
+        assert!(msg.contains("current_loop_bandwidth_rad_s") && msg.contains("at most 4000 rad/s"), "{msg}");
+        assert!(PdeParams { current_loop_bandwidth_rad_s: Some(3900.0), ..pwm_drive() }.validate().is_ok());
+    }
+
+    #[test]
+    fn level_4_cannot_drive_a_torque_source_motor() {
+        let ema = EmaParams {
+            controller: ControllerParams {
+                natural_frequency_rad_s: 30.0,
+                damping_ratio: 0.7,
+                third_pole_ratio: 1.0,
+                speed_limit_rad_s: 600.0,
+                torque_limit_n_m: 15.0,
+            },
+            pde: pwm_drive(),
+            motor: MotorParams { level: 1, rotor_inertia_kg_m2: 1.5e-4, ..Default::default() },
+            transmission: TransmissionParams { level: 1, lead_m: 0.005, ..Default::default() },
+        };
+        let msg = ema.validate().unwrap_err().to_string();
+        assert!(msg.contains("PDE level 4 cannot drive motor level 1"), "{msg}");
+    }
+
+    #[test]
+    fn level_5_does_not_exist() {
+        let msg = error(PdeParams { level: 5, ..pwm_drive() });
+        assert!(msg.contains("level 5 is not available") && msg.contains("[1, 2, 3, 4]"), "{msg}");
     }
 }

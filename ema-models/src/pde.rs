@@ -2,12 +2,13 @@
 //! straight to the motor; level 2 gives the torque the second-order dynamics of a
 //! closed current loop, `τ'' + 2ζω τ' + ω² τ = ω² τ_demand`, integrated exactly for a
 //! demand held over the step (zero-order hold), so any step size is stable and
-//! accurate. The dq current control and PWM inverter levels slot in as further
-//! [`PdeModel`] variants.
+//! accurate. Level 3 is field-oriented dq current control on an ideal voltage source;
+//! level 4 (in [`crate::pwm`]) switches a two-level inverter by PWM.
 
 use crate::dq::{abc_to_dq, dq_to_abc, linear_voltage_limit};
 use crate::motor::MotorFeedback;
 use crate::params::{MotorParams, PdeParams};
+use crate::pwm::PwmInverterDrive;
 
 /// What the drive feeds the motor.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -138,19 +139,20 @@ impl FieldOrientedDrive {
     }
 }
 
-impl PowerDrive for FieldOrientedDrive {
-    fn step(&mut self, torque_demand_n_m: f64, feedback: MotorFeedback, dt: f64) -> DriveOutput {
+impl FieldOrientedDrive {
+    /// One control update of length `dt` (s): the dq voltage to apply, already limited to
+    /// the inverter's linear range.
+    pub fn voltage_dq(&mut self, torque_demand_n_m: f64, feedback: MotorFeedback, dt: f64) -> [f64; 2] {
         let theta_e = self.pole_pairs * feedback.rotor_angle_rad;
         let w_e = self.pole_pairs * feedback.rotor_speed_rad_s;
         let i = abc_to_dq(feedback.phase_currents_a, theta_e);
-        let reference = [0.0, torque_demand_n_m / (1.5 * self.pole_pairs * self.flux_wb)];
+        let reference = self.current_reference_dq(torque_demand_n_m);
         let error = [reference[0] - i[0], reference[1] - i[1]];
         let feedforward = [-w_e * self.lq_h * i[1], w_e * (self.ld_h * i[0] + self.flux_wb)];
         let v_pi = |k: usize| self.kp[k] * error[k] + self.integral_v[k] + feedforward[k];
         let mut v = [v_pi(0), v_pi(1)];
         let magnitude = v[0].hypot(v[1]);
-        let limited = magnitude > self.voltage_limit_v;
-        if limited {
+        if magnitude > self.voltage_limit_v {
             let scale = self.voltage_limit_v / magnitude;
             v = [v[0] * scale, v[1] * scale];
         } else {
@@ -158,7 +160,24 @@ impl PowerDrive for FieldOrientedDrive {
                 *integral += ki * e * dt;
             }
         }
-        DriveOutput::PhaseVoltages { volts: dq_to_abc(v, theta_e) }
+        v
+    }
+
+    /// The dq current asked for a torque: `i_d* = 0`, `i_q* = τ*/(1.5·p·ψ_m)`, A.
+    pub fn current_reference_dq(&self, torque_demand_n_m: f64) -> [f64; 2] {
+        [0.0, torque_demand_n_m / (1.5 * self.pole_pairs * self.flux_wb)]
+    }
+
+    /// Motor pole pairs.
+    pub fn pole_pairs(&self) -> f64 {
+        self.pole_pairs
+    }
+}
+
+impl PowerDrive for FieldOrientedDrive {
+    fn step(&mut self, torque_demand_n_m: f64, feedback: MotorFeedback, dt: f64) -> DriveOutput {
+        let v = self.voltage_dq(torque_demand_n_m, feedback, dt);
+        DriveOutput::PhaseVoltages { volts: dq_to_abc(v, self.pole_pairs * feedback.rotor_angle_rad) }
     }
 }
 
@@ -171,6 +190,8 @@ pub enum PdeModel {
     SecondOrder(SecondOrderDrive),
     /// Level 3.
     FieldOriented(FieldOrientedDrive),
+    /// Level 4.
+    Pwm(PwmInverterDrive),
 }
 
 impl PdeModel {
@@ -179,18 +200,20 @@ impl PdeModel {
         match (params.level, params.current_loop_natural_frequency_rad_s, params.current_loop_damping_ratio) {
             (2, Some(w), Some(z)) => PdeModel::SecondOrder(SecondOrderDrive::new(w, z)),
             (3, _, _) => PdeModel::FieldOriented(FieldOrientedDrive::new(params, motor)),
+            (4, _, _) => PdeModel::Pwm(PwmInverterDrive::new(params, motor)),
             _ => PdeModel::Ideal(IdealDrive),
         }
     }
 }
 
 impl PdeModel {
-    /// Bandwidth of a loop this drive samples at the physics step, rad/s (0 when none):
-    /// the step must stay well below its inverse.
-    pub fn sampled_bandwidth_rad_s(&self) -> f64 {
+    /// Fastest rate the physics step must resolve, rad/s (0 when none), and what it is: the
+    /// bandwidth of the current loop that level 3 samples at the step, or level 4's carrier.
+    pub fn fastest_rate_rad_s(&self) -> (f64, &'static str) {
         match self {
-            PdeModel::FieldOriented(d) => d.bandwidth_rad_s,
-            _ => 0.0,
+            PdeModel::FieldOriented(d) => (d.bandwidth_rad_s, "current loop sampled at the step"),
+            PdeModel::Pwm(d) => (d.carrier_rad_s(), "PWM carrier"),
+            _ => (0.0, "drive"),
         }
     }
 }
@@ -201,6 +224,7 @@ impl PowerDrive for PdeModel {
             PdeModel::Ideal(drive) => drive.step(torque_demand_n_m, feedback, dt),
             PdeModel::SecondOrder(drive) => drive.step(torque_demand_n_m, feedback, dt),
             PdeModel::FieldOriented(drive) => drive.step(torque_demand_n_m, feedback, dt),
+            PdeModel::Pwm(drive) => drive.step(torque_demand_n_m, feedback, dt),
         }
     }
 }

@@ -7,44 +7,12 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use nalgebra::Vector2;
-use vehicle_loop::config::{ActuatorConfig, BenchConfig};
+use vehicle_loop::config::BenchConfig;
 use vehicle_loop::stand::{strokes_from_angles, TestStand};
 
-fn electric(a: &mut ActuatorConfig, transmission_level: u8) {
-    a.pde.level = 3;
-    a.pde.current_loop_bandwidth_rad_s = Some(2000.0);
-    a.pde.dc_bus_voltage_v = Some(270.0);
-    a.motor.level = 3;
-    a.motor.losses = BenchConfig::from_file(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../configs/callisto-hifi.toml"
-    )))
-    .expect("the shipped hi-fi config")
-    .actuator[0]
-        .motor
-        .losses
-        .clone();
-    a.motor.pole_pairs = Some(4);
-    a.motor.stator_resistance_ohm = Some(0.2);
-    a.motor.d_inductance_h = Some(0.8e-3);
-    a.motor.q_inductance_h = Some(1.0e-3);
-    a.motor.flux_linkage_wb = Some(0.06);
-    let t = &mut a.transmission;
-    t.level = transmission_level;
-    if transmission_level >= 2 {
-        t.stiffness_n_per_m = Some(5.0e7);
-        t.damping_n_s_per_m = Some(2.0e3);
-        t.efficiency = Some(0.85);
-        t.viscous_friction_n_s_per_m = Some(500.0);
-        t.screw_mass_kg = Some(2.0);
-        t.coulomb_friction_n = Some(200.0);
-        t.breakaway_friction_n = Some(300.0);
-        t.stribeck_velocity_m_s = Some(0.002);
-        t.efficiency_direct = Some(0.9);
-        t.efficiency_back = Some(0.8);
-        t.backlash_m = Some(30e-6);
-        t.preload_stiffness_n_per_m = Some(1.0e6);
-    }
+fn shipped(name: &str) -> BenchConfig {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(name);
+    BenchConfig::from_file(&path).expect("a shipped config")
 }
 
 fn measure(name: &str, config: &BenchConfig, dt: f64) {
@@ -65,7 +33,7 @@ fn measure(name: &str, config: &BenchConfig, dt: f64) {
     per_step.sort_by(f64::total_cmp);
     let median = per_step[per_step.len() / 2];
     println!(
-        "{name:<44} dt {:>6.1} us: median {:>7.1} ns/substep, best {:>7.1} ns; {:>6.1}x real time",
+        "{name:<48} dt {:>6.1} us: median {:>7.1} ns/substep, best {:>7.1} ns; {:>6.1}x real time",
         dt * 1e6,
         median * 1e9,
         per_step[0] * 1e9,
@@ -75,12 +43,11 @@ fn measure(name: &str, config: &BenchConfig, dt: f64) {
 }
 
 fn main() {
-    let base = BenchConfig::embedded().expect("embedded config");
-    measure("PDE 1 / motor 1 / transmission 1 (default)", &base, 1e-4);
-    let mut chain = base.clone();
-    for a in chain.actuator.iter_mut() {
-        electric(a, 6);
-    }
-    measure("PDE 3 / motor 3 / transmission 6", &chain, 1e-4);
-    measure("PDE 3 / motor 3 / transmission 6", &chain, 1e-6);
+    let default = BenchConfig::embedded().expect("embedded config");
+    measure("PDE 1 / motor 1 / transmission 1 (default)", &default, 1e-4);
+    let hifi = shipped("callisto-hifi.toml");
+    measure("PDE 3 / motor 3 / transmission 6 (hifi)", &hifi, 1e-4);
+    measure("PDE 3 / motor 3 / transmission 6 (hifi)", &hifi, 1e-6);
+    let pwm = shipped("callisto-pwm.toml");
+    measure("PDE 4 / motor 3 / transmission 6 (pwm, 20 kHz)", &pwm, 1e-6);
 }

@@ -228,9 +228,9 @@ impl TestStand {
             "the gimbal hard stops".to_string(),
         );
         for (k, (ema, load_mass)) in self.emas.iter().zip(self.load_mass_kg).enumerate() {
-            let omega = ema.highest_frequency_rad_s(load_mass);
+            let (omega, what) = ema.fastest_rate_rad_s(load_mass);
             if omega > 0.0 && OMEGA_DT / omega < worst.0 {
-                worst = (OMEGA_DT / omega, format!("actuator[{k}]'s models (a {omega:.0} rad/s mode or sampled loop)"));
+                worst = (OMEGA_DT / omega, format!("actuator[{k}]'s {what} ({omega:.0} rad/s)"));
             }
         }
         worst

@@ -96,6 +96,38 @@ fn a_step_too_large_for_the_chosen_levels_is_refused_with_the_largest_allowed() 
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The switched drive (PDE 4 at 20 kHz) needs 2π·f_c·dt ≤ 0.2: at most 1.59 µs. At 10 µs
+/// the shipped PWM configuration is refused, naming the carrier and the largest step.
+#[test]
+fn a_step_too_coarse_for_the_pwm_carrier_is_refused() {
+    let dir = std::env::temp_dir().join(format!("tvc-hil-pwm-step-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("coarse.toml");
+    let shipped =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/callisto-pwm.toml")).unwrap();
+    let text = shipped.replacen("substeps = 1000 ", "substeps = 100 ", 1);
+    assert_ne!(text, shipped, "the shipped PWM config's substeps line changed");
+    std::fs::write(&path, text).unwrap();
+    let (code, _, err) = run(&["run", "--config", path.to_str().unwrap(), "--duration", "0.01"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("loop.substeps") && err.contains("PWM carrier"), "{err}");
+    let allowed: f64 =
+        err.split("largest step allowed is ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let expected_us = 0.2 / (std::f64::consts::TAU * 20e3) * 1e6;
+    assert!((allowed - expected_us).abs() < 0.05, "{allowed} us vs {expected_us}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The shipped switched-drive configuration (PDE 4 / motor 3 / transmission 6, 1 µs step)
+/// flies the stand-in's profile with clean E2E in both directions.
+#[test]
+fn the_pwm_config_runs() {
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/callisto-pwm.toml");
+    let (code, out, err) = run(&["run", "--config", config, "--clock", "stepped", "--duration", "0.5"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("run: 500 cycles") && out.contains("0 bad CRC") && out.contains("0 E2E errors"), "{out}");
+}
+
 /// The shipped high-fidelity configuration (PDE 3 / motor 3 / transmission 6) loads, passes
 /// the step check and flies the stand-in's profile with clean E2E in both directions.
 #[test]
