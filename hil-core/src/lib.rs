@@ -14,10 +14,14 @@
 pub mod bus;
 pub mod clock;
 pub mod log;
+pub mod rt;
 pub mod runner;
 pub mod timing;
 
 pub use bus::{Bus, BusError, LoopbackBus, RxFrame, SocketCanBus, TxQueue};
 pub use clock::ClockMode;
-pub use runner::{BenchSystem, FrameKind, RunLimits, RunReport, Runner, StopReason};
-pub use timing::{CycleTiming, TimingStats, TimingSummary};
+pub use runner::{
+    BenchSystem, FrameKind, LoopStatus, OverrunCause, OverrunPolicy, RunLimits, RunReport, Runner, RunnerOptions,
+    StopReason,
+};
+pub use timing::{ArrivalStats, CycleTiming, HistogramDump, Percentiles, TimingStats, TimingSummary};

@@ -5,7 +5,10 @@
 //! Files written in the run directory:
 //! - `signals.csv`: one row per cycle, the system's signals (names from the system);
 //! - `tx_frames.jsonl`: every frame sent, with its signals decoded from the DBC;
-//! - `timing.csv`: one row per cycle.
+//! - `timing.csv`: one row per cycle;
+//! - `can.log`: every frame received and sent, in candump's log format
+//!   (`(seconds.micros) iface ID#DATA`, `ID##<flags>DATA` for CAN FD), which
+//!   can-utils' `canplayer` replays and python-can reads.
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
@@ -33,12 +36,23 @@ pub enum LogRecord {
         /// Number of values used.
         len: usize,
     },
+    /// A frame the loop received.
+    Rx {
+        /// Cycle index.
+        cycle: u64,
+        /// The frame.
+        frame: Frame,
+        /// Receive time, CLOCK_REALTIME ns.
+        timestamp_ns: i64,
+    },
     /// A frame the loop sent.
     Tx {
         /// Cycle index.
         cycle: u64,
         /// The frame.
         frame: Frame,
+        /// Send time, CLOCK_REALTIME ns.
+        timestamp_ns: i64,
     },
     /// A cycle's timing.
     Timing(CycleTiming),
@@ -75,6 +89,8 @@ pub struct LogLayout {
     pub database: Database,
     /// Loop period, to stamp rows with model time (end of cycle).
     pub period_s: f64,
+    /// Interface name written in the CAN trace.
+    pub interface: String,
 }
 
 /// A running writer thread.
@@ -121,6 +137,7 @@ struct Files {
     signals: BufWriter<File>,
     tx: BufWriter<File>,
     timing: BufWriter<File>,
+    can: BufWriter<File>,
 }
 
 fn create(dir: &Path, name: &str) -> io::Result<BufWriter<File>> {
@@ -141,7 +158,8 @@ impl Files {
         let tx = create(&layout.dir, "tx_frames.jsonl")?;
         let mut timing = create(&layout.dir, "timing.csv")?;
         writeln!(timing, "cycle,wake_latency_ns,compute_ns,overrun")?;
-        Ok(Files { signals, tx, timing })
+        let can = create(&layout.dir, "can.log")?;
+        Ok(Files { signals, tx, timing, can })
     }
 
     fn write(&mut self, layout: &LogLayout, record: &LogRecord) -> io::Result<()> {
@@ -153,7 +171,11 @@ impl Files {
                 }
                 writeln!(self.signals)
             }
-            LogRecord::Tx { cycle, frame } => {
+            LogRecord::Rx { frame, timestamp_ns, .. } => {
+                writeln!(self.can, "{}", candump_line(*timestamp_ns, &layout.interface, frame))
+            }
+            LogRecord::Tx { cycle, frame, timestamp_ns } => {
+                writeln!(self.can, "{}", candump_line(*timestamp_ns, &layout.interface, frame))?;
                 let line = tx_frame_json(&layout.database, *cycle, end_of_cycle_s(*cycle, layout.period_s), frame);
                 writeln!(self.tx, "{line}")
             }
@@ -167,6 +189,7 @@ impl Files {
     fn flush(&mut self) -> io::Result<()> {
         self.signals.flush()?;
         self.tx.flush()?;
+        self.can.flush()?;
         self.timing.flush()
     }
 }
@@ -174,6 +197,25 @@ impl Files {
 /// Model time at the end of `cycle`.
 fn end_of_cycle_s(cycle: u64, period_s: f64) -> f64 {
     (cycle + 1) as f64 * period_s
+}
+
+/// One line of a candump log (`candump -L`): `(1700000000.123456) vcan0 123#11223344`;
+/// extended IDs take 8 hex digits, CAN FD frames `##` and a flags digit (bit-rate switch set).
+pub fn candump_line(timestamp_ns: i64, interface: &str, frame: &Frame) -> String {
+    use std::fmt::Write as _;
+    let seconds = timestamp_ns.div_euclid(1_000_000_000);
+    let micros = timestamp_ns.rem_euclid(1_000_000_000) / 1000;
+    let mut line = format!("({seconds}.{micros:06}) {interface} ");
+    match frame.id() {
+        CanId::Standard(id) => write!(line, "{id:03X}"),
+        CanId::Extended(id) => write!(line, "{id:08X}"),
+    }
+    .expect("writing to a String");
+    line.push_str(if frame.is_fd() { "##1" } else { "#" });
+    for b in frame.data() {
+        write!(line, "{b:02X}").expect("writing to a String");
+    }
+    line
 }
 
 /// One `tx_frames.jsonl` line: the frame, its message name and decoded signals.
@@ -212,14 +254,21 @@ mod tests {
         let state = database.message("TVC_STATE").unwrap().clone();
         let mut frame = state.new_frame();
         state.signal("Pitch").unwrap().encode(frame.data_mut(), 1.234);
-        let layout =
-            LogLayout { dir: dir.clone(), signal_names: vec!["a".into(), "b".into()], database, period_s: 0.001 };
+        let layout = LogLayout {
+            dir: dir.clone(),
+            signal_names: vec!["a".into(), "b".into()],
+            database,
+            period_s: 0.001,
+            interface: "vcan0".into(),
+        };
         let (mut producer, writer) = LogWriter::start(layout, 16).unwrap();
         let mut values = [0.0; MAX_SIGNALS];
         values[0] = 1.5;
         values[1] = -2.0;
         producer.push(LogRecord::Signals { cycle: 0, values, len: 2 });
-        producer.push(LogRecord::Tx { cycle: 0, frame });
+        producer.push(LogRecord::Tx { cycle: 0, frame, timestamp_ns: 1_700_000_000_123_456_789 });
+        let sync = Frame::new(CanId::Standard(0x80), &[5]).unwrap();
+        producer.push(LogRecord::Rx { cycle: 0, frame: sync, timestamp_ns: 1_700_000_000_000_001_000 });
         producer.push(LogRecord::Timing(CycleTiming {
             cycle: 0,
             wake_latency_ns: Some(42),
@@ -227,7 +276,7 @@ mod tests {
             overrun: false,
         }));
         drop(producer);
-        assert_eq!(writer.finish().unwrap(), 3);
+        assert_eq!(writer.finish().unwrap(), 4);
         let signals = std::fs::read_to_string(dir.join("signals.csv")).unwrap();
         assert_eq!(signals, "cycle,t_s,a,b\n0,0.001,1.5,-2\n");
         let timing = std::fs::read_to_string(dir.join("timing.csv")).unwrap();
@@ -237,6 +286,23 @@ mod tests {
         assert_eq!(tx["name"], "TVC_STATE");
         assert_eq!(tx["id"], 0x180);
         assert!((tx["signals"]["Pitch"].as_f64().unwrap() - 1.234).abs() < 1e-9);
+        let can = std::fs::read_to_string(dir.join("can.log")).unwrap();
+        let lines: Vec<&str> = can.lines().collect();
+        assert_eq!(lines.len(), 2, "{can}");
+        assert!(lines[0].starts_with("(1700000000.123456) vcan0 180#"), "{}", lines[0]);
+        assert_eq!(lines[1], "(1700000000.000001) vcan0 080#05");
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// The candump format as can-utils' lib.c writes it (`sprint_canframe`): 3 hex digits
+    /// for standard IDs, 8 for extended, uppercase data; `##` and a flags nibble for CAN FD.
+    #[test]
+    fn candump_lines_follow_can_utils() {
+        let ext = Frame::new(CanId::Extended(0x18DA_F110), &[0xde, 0xad]).unwrap();
+        assert_eq!(candump_line(5_000_000, "can0", &ext), "(0.005000) can0 18DAF110#DEAD");
+        let fd = Frame::new(CanId::Standard(0x123), &[0u8; 12]).unwrap();
+        assert_eq!(candump_line(2_500_000_000, "vcan0", &fd), format!("(2.500000) vcan0 123##1{}", "00".repeat(12)));
+        let empty = Frame::new(CanId::Standard(0x7ff), &[]).unwrap();
+        assert_eq!(candump_line(1_000_000_000, "vcan0", &empty), "(1.000000) vcan0 7FF#");
     }
 }

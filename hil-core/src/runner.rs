@@ -9,26 +9,106 @@
 //!    and timing are pushed to the log ring.
 //!
 //! Overruns (realtime clock): a cycle that ends after the next deadline is
-//! counted; missed deadlines are skipped (not run in a burst) and counted, and
-//! model time advances by one period per executed cycle.
+//! counted and its cause kept (late wake-up or compute); missed deadlines are
+//! skipped (not run in a burst) and counted, and model time advances by one
+//! period per executed cycle. The [`OverrunPolicy`] decides whether the run goes
+//! on (`skip`), stops at the first overrun (`halt`) or after N of them (`allow N`).
+//!
+//! Measured per run, without allocating on the loop's path: wake-up latency,
+//! compute time, RX-to-TX latency (kernel receive timestamp of a command to the
+//! telemetry sent in answer) and the inter-arrival time of each periodic message.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::fmt;
+use std::str::FromStr;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
+use can_protocol::CanId;
 use serde::Serialize;
 
-use crate::bus::{Bus, BusError, RxFrame, TxQueue};
+use crate::bus::{realtime_now_ns, Bus, BusError, RxFrame, TxQueue};
 use crate::clock::{minimise_timer_slack, monotonic_ns, sleep_until_ns, ClockMode};
 use crate::log::{LogProducer, LogRecord, MAX_SIGNALS};
-use crate::timing::{CycleTiming, TimingStats, TimingSummary};
+use crate::timing::{ArrivalStats, CycleTiming, HistogramDump, Percentiles, TimingStats, TimingSummary};
 
 /// What a received frame meant to the system.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FrameKind {
     /// A valid SYNC: the stepped clock's trigger.
     Sync,
-    /// Anything else (commands, or frames the system counted and ignored).
+    /// A valid command: the telemetry sent at the end of this cycle answers it
+    /// (its receive time starts the RX-to-TX latency).
+    Command,
+    /// Anything else (frames the system counted and ignored).
     Other,
+}
+
+/// What the realtime loop does when a cycle ends after the next deadline.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum OverrunPolicy {
+    /// Drop the missed deadlines, count them, go on.
+    #[default]
+    Skip,
+    /// Stop the run at the first overrun.
+    Halt,
+    /// Like `Skip` for the first N overruns; the next one stops the run.
+    Allow(u64),
+}
+
+impl fmt::Display for OverrunPolicy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            OverrunPolicy::Skip => write!(f, "skip"),
+            OverrunPolicy::Halt => write!(f, "halt"),
+            OverrunPolicy::Allow(n) => write!(f, "allow {n}"),
+        }
+    }
+}
+
+impl FromStr for OverrunPolicy {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let words: Vec<&str> = text.split_whitespace().collect();
+        match words.as_slice() {
+            ["skip"] => Ok(OverrunPolicy::Skip),
+            ["halt"] => Ok(OverrunPolicy::Halt),
+            ["allow", n] => n
+                .parse()
+                .map(OverrunPolicy::Allow)
+                .map_err(|_| format!("\"allow N\" needs a whole number of overruns, got \"{n}\"")),
+            _ => Err(format!("expected \"skip\", \"halt\" or \"allow N\", got \"{text}\"")),
+        }
+    }
+}
+
+impl Serialize for OverrunPolicy {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+/// Why the last overrun happened: the cycle woke too late, or its work took too long.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OverrunCause {
+    /// The wake-up latency was the larger share of the period.
+    LateWakeup,
+    /// The compute time was the larger share.
+    Compute,
+}
+
+/// The loop's own state, given to the system each cycle so it can put it on the bus.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LoopStatus {
+    /// Overruns so far.
+    pub overruns: u64,
+    /// Cause of the last overrun.
+    pub last_overrun_cause: Option<OverrunCause>,
+    /// Compute time of the previous cycle, ns.
+    pub last_compute_ns: u64,
+    /// Wake-up latency of this cycle, ns (0 for the stepped clock).
+    pub wake_latency_ns: u64,
 }
 
 /// The application run by the loop (the vehicle and its actuators, wired to the bus).
@@ -37,8 +117,8 @@ pub trait BenchSystem {
     fn on_frame(&mut self, rx: &RxFrame) -> FrameKind;
     /// Update phase: advance the models by one period.
     fn update(&mut self, cycle: u64);
-    /// Write phase: queue this cycle's telemetry.
-    fn write(&mut self, cycle: u64, tx: &mut TxQueue);
+    /// Write phase: queue this cycle's telemetry; `status` is the loop's own state.
+    fn write(&mut self, cycle: u64, status: &LoopStatus, tx: &mut TxQueue);
     /// Names of the values [`BenchSystem::signals`] writes (at most [`MAX_SIGNALS`]).
     fn signal_names(&self) -> Vec<String>;
     /// The cycle's logged signals, in the order of [`BenchSystem::signal_names`].
@@ -66,6 +146,8 @@ pub enum StopReason {
     Signal,
     /// The loopback peer went away.
     PeerClosed,
+    /// An overrun that the overrun policy does not allow.
+    Overrun,
 }
 
 /// Bus-level counters of a run.
@@ -88,7 +170,7 @@ pub struct BusCounters {
 }
 
 /// What a run did.
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize)]
 pub struct RunReport {
     /// Cycles executed.
     pub cycles: u64,
@@ -96,10 +178,33 @@ pub struct RunReport {
     pub stop_reason: StopReason,
     /// Timing figures.
     pub timing: TimingSummary,
+    /// The overrun policy in force.
+    pub overrun_policy: OverrunPolicy,
+    /// Cause of the last overrun.
+    pub last_overrun_cause: Option<OverrunCause>,
+    /// Inter-arrival time of each periodic incoming message, by name.
+    pub inter_arrival_ns: Vec<(String, Percentiles)>,
+    /// Every histogram, bucket by bucket.
+    pub histograms: HistogramDump,
     /// Bus counters.
     pub bus: BusCounters,
     /// Log records dropped because the ring was full.
     pub log_dropped: u64,
+}
+
+/// How a [`Runner`] runs, beyond its bus and clock.
+#[derive(Clone, Debug, Default)]
+pub struct RunnerOptions {
+    /// What an overrun does (realtime clock).
+    pub overrun_policy: OverrunPolicy,
+    /// Spin this long before each deadline instead of sleeping (realtime clock).
+    pub busy_wait: Duration,
+    /// Periodic incoming messages whose inter-arrival time is measured: (ID, name).
+    pub periodic_rx: Vec<(CanId, String)>,
+    /// Log the signals every this many cycles (0 and 1: every cycle).
+    pub signal_decimation: u32,
+    /// Set to the number of cycles done, for a progress display on another thread.
+    pub progress: Option<Arc<AtomicU64>>,
 }
 
 /// Most frames read in one realtime cycle; the rest wait for the next cycle, so a
@@ -117,13 +222,30 @@ pub struct Runner<B: Bus> {
     log: Option<LogProducer>,
     tx: TxQueue,
     stats: TimingStats,
+    arrivals: ArrivalStats,
     counters: BusCounters,
     signal_buf: [f64; MAX_SIGNALS],
+    options: RunnerOptions,
+    busy_wait_ns: i64,
+    status: LoopStatus,
+    /// Receive time (CLOCK_REALTIME ns) of the newest command not yet answered.
+    unanswered_command_ns: Option<i64>,
 }
 
 impl<B: Bus> Runner<B> {
     /// A runner with the given bus, clock and period; `log` receives the records.
     pub fn new(bus: B, clock: ClockMode, period: Duration, log: Option<LogProducer>) -> Self {
+        Self::with_options(bus, clock, period, log, RunnerOptions::default())
+    }
+
+    /// A runner with explicit [`RunnerOptions`].
+    pub fn with_options(
+        bus: B,
+        clock: ClockMode,
+        period: Duration,
+        log: Option<LogProducer>,
+        options: RunnerOptions,
+    ) -> Self {
         Runner {
             bus,
             clock,
@@ -131,8 +253,13 @@ impl<B: Bus> Runner<B> {
             log,
             tx: TxQueue::with_capacity(MAX_TX_PER_CYCLE),
             stats: TimingStats::new(),
+            arrivals: ArrivalStats::new(&options.periodic_rx),
             counters: BusCounters::default(),
             signal_buf: [0.0; MAX_SIGNALS],
+            busy_wait_ns: i64::try_from(options.busy_wait.as_nanos()).unwrap_or(0),
+            options,
+            status: LoopStatus::default(),
+            unanswered_command_ns: None,
         }
     }
 
@@ -152,6 +279,10 @@ impl<B: Bus> Runner<B> {
             cycles,
             stop_reason,
             timing: self.stats.summary(),
+            overrun_policy: self.options.overrun_policy,
+            last_overrun_cause: self.status.last_overrun_cause,
+            inter_arrival_ns: self.arrivals.summary(),
+            histograms: HistogramDump::new(&self.stats, &self.arrivals),
             bus: BusCounters { rx_discarded: self.bus.discarded(), tx_overflow: self.tx.overflowed(), ..self.counters },
             log_dropped: self.log.as_ref().map_or(0, LogProducer::dropped),
         }
@@ -181,14 +312,14 @@ impl<B: Bus> Runner<B> {
             if let Some(reason) = Self::should_stop(&limits, cycle) {
                 return (cycle, reason);
             }
-            sleep_until_ns(deadline);
+            self.wait_for(deadline);
             let woke = monotonic_ns();
+            let wake_latency_ns = u64::try_from(woke - deadline).unwrap_or(0);
             for _ in 0..MAX_RX_PER_CYCLE {
                 match self.bus.try_recv() {
                     Ok(Some(rx)) => {
-                        self.counters.rx_frames += 1;
                         // SYNC means nothing to the realtime clock; the system counts it.
-                        let _ = system.on_frame(&rx);
+                        let _ = self.hand_over(system, cycle, &rx);
                     }
                     Ok(None) => break,
                     Err(_) => {
@@ -197,24 +328,60 @@ impl<B: Bus> Runner<B> {
                     }
                 }
             }
+            self.status.wake_latency_ns = wake_latency_ns;
             self.update_and_write(system, cycle, signal_count);
             let done = monotonic_ns();
+            let compute_ns = u64::try_from(done - woke).unwrap_or(0);
             let next_deadline = deadline + self.period_ns;
             let overrun = done > next_deadline;
-            self.finish_cycle(CycleTiming {
-                cycle,
-                wake_latency_ns: Some(u64::try_from(woke - deadline).unwrap_or(0)),
-                compute_ns: u64::try_from(done - woke).unwrap_or(0),
-                overrun,
-            });
+            self.finish_cycle(CycleTiming { cycle, wake_latency_ns: Some(wake_latency_ns), compute_ns, overrun });
             deadline = next_deadline;
+            cycle += 1;
             if overrun {
+                self.status.overruns += 1;
+                self.status.last_overrun_cause =
+                    Some(if wake_latency_ns >= compute_ns { OverrunCause::LateWakeup } else { OverrunCause::Compute });
+                let allowed = match self.options.overrun_policy {
+                    OverrunPolicy::Skip => true,
+                    OverrunPolicy::Halt => false,
+                    OverrunPolicy::Allow(n) => self.status.overruns <= n,
+                };
+                if !allowed {
+                    return (cycle, StopReason::Overrun);
+                }
                 let missed = (done - deadline) / self.period_ns + 1;
                 deadline += missed * self.period_ns;
                 self.stats.record_skipped(u64::try_from(missed).unwrap_or(0));
             }
-            cycle += 1;
         }
+    }
+
+    /// Sleep to `deadline` (CLOCK_MONOTONIC ns); with a busy-wait tail, sleep to just
+    /// before it and spin the rest, which trades a core for a tighter wake-up.
+    fn wait_for(&self, deadline: i64) {
+        if self.busy_wait_ns > 0 {
+            sleep_until_ns(deadline - self.busy_wait_ns);
+            while monotonic_ns() < deadline {
+                std::hint::spin_loop();
+            }
+        } else {
+            sleep_until_ns(deadline);
+        }
+    }
+
+    /// Read phase for one frame: arrival statistics, the CAN trace, then the system.
+    fn hand_over<S: BenchSystem>(&mut self, system: &mut S, cycle: u64, rx: &RxFrame) -> FrameKind {
+        self.counters.rx_frames += 1;
+        let received_ns = rx.timestamp_ns.unwrap_or_else(realtime_now_ns);
+        self.arrivals.record(rx.frame.id(), received_ns);
+        if let Some(log) = self.log.as_mut() {
+            log.push(LogRecord::Rx { cycle, frame: rx.frame, timestamp_ns: received_ns });
+        }
+        let kind = system.on_frame(rx);
+        if kind == FrameKind::Command {
+            self.unanswered_command_ns = Some(received_ns);
+        }
+        kind
     }
 
     fn run_stepped<S: BenchSystem>(
@@ -230,18 +397,14 @@ impl<B: Bus> Runner<B> {
             if let Some(reason) = Self::should_stop(&limits, cycle) {
                 return (cycle, reason);
             }
-            if let Err(reason) = self.read_until_sync(system, &limits, timeout_ns) {
+            if let Err(reason) = self.read_until_sync(system, &limits, timeout_ns, cycle) {
                 return (cycle, reason);
             }
             let start = monotonic_ns();
             self.update_and_write(system, cycle, signal_count);
             let done = monotonic_ns();
-            self.finish_cycle(CycleTiming {
-                cycle,
-                wake_latency_ns: None,
-                compute_ns: u64::try_from(done - start).unwrap_or(0),
-                overrun: false,
-            });
+            let compute_ns = u64::try_from(done - start).unwrap_or(0);
+            self.finish_cycle(CycleTiming { cycle, wake_latency_ns: None, compute_ns, overrun: false });
             cycle += 1;
         }
     }
@@ -252,13 +415,13 @@ impl<B: Bus> Runner<B> {
         system: &mut S,
         limits: &RunLimits,
         timeout_ns: i64,
+        cycle: u64,
     ) -> Result<(), StopReason> {
         let give_up_at = monotonic_ns().saturating_add(timeout_ns);
         loop {
             match self.bus.try_recv() {
                 Ok(Some(rx)) => {
-                    self.counters.rx_frames += 1;
-                    if system.on_frame(&rx) == FrameKind::Sync {
+                    if self.hand_over(system, cycle, &rx) == FrameKind::Sync {
                         return Ok(());
                     }
                     continue;
@@ -289,20 +452,28 @@ impl<B: Bus> Runner<B> {
     fn update_and_write<S: BenchSystem>(&mut self, system: &mut S, cycle: u64, signal_count: usize) {
         system.update(cycle);
         self.tx.clear();
-        system.write(cycle, &mut self.tx);
+        system.write(cycle, &self.status, &mut self.tx);
+        let mut sent = false;
         for frame in self.tx.frames() {
             match self.bus.send(frame) {
                 Ok(()) => {
+                    sent = true;
                     self.counters.tx_frames += 1;
                     if let Some(log) = self.log.as_mut() {
-                        log.push(LogRecord::Tx { cycle, frame: *frame });
+                        log.push(LogRecord::Tx { cycle, frame: *frame, timestamp_ns: realtime_now_ns() });
                     }
                 }
                 Err(BusError::TxQueueFull) => self.counters.tx_queue_full += 1,
                 Err(_) => self.counters.tx_errors += 1,
             }
         }
-        if let Some(log) = self.log.as_mut() {
+        if sent {
+            if let Some(received_ns) = self.unanswered_command_ns.take() {
+                self.stats.record_rx_to_tx(u64::try_from(realtime_now_ns() - received_ns).unwrap_or(0));
+            }
+        }
+        let decimation = u64::from(self.options.signal_decimation.max(1));
+        if let Some(log) = self.log.as_mut().filter(|_| cycle.is_multiple_of(decimation)) {
             system.signals(&mut self.signal_buf[..signal_count]);
             log.push(LogRecord::Signals { cycle, values: self.signal_buf, len: signal_count });
         }
@@ -310,8 +481,12 @@ impl<B: Bus> Runner<B> {
 
     fn finish_cycle(&mut self, timing: CycleTiming) {
         self.stats.record(&timing);
+        self.status.last_compute_ns = timing.compute_ns;
         if let Some(log) = self.log.as_mut() {
             log.push(LogRecord::Timing(timing));
+        }
+        if let Some(progress) = &self.options.progress {
+            progress.store(timing.cycle + 1, Ordering::Relaxed);
         }
     }
 }
@@ -332,6 +507,7 @@ mod tests {
         seen: Vec<(u64, u8)>,
         frames: u64,
         sleep_in_update: Option<Duration>,
+        statuses: Vec<LoopStatus>,
     }
 
     impl BenchSystem for Recorder {
@@ -341,7 +517,7 @@ mod tests {
                 FrameKind::Sync
             } else {
                 self.command = rx.frame.data().first().copied().unwrap_or(0);
-                FrameKind::Other
+                FrameKind::Command
             }
         }
         fn update(&mut self, cycle: u64) {
@@ -350,7 +526,8 @@ mod tests {
                 std::thread::sleep(d);
             }
         }
-        fn write(&mut self, cycle: u64, tx: &mut TxQueue) {
+        fn write(&mut self, cycle: u64, status: &LoopStatus, tx: &mut TxQueue) {
+            self.statuses.push(*status);
             tx.push(Frame::new(CanId::Standard(0x180), &[cycle as u8]).unwrap());
         }
         fn signal_names(&self) -> Vec<String> {
@@ -432,5 +609,69 @@ mod tests {
         let mut runner = Runner::new(sim, ClockMode::Realtime, Duration::from_millis(1), None);
         let report = runner.run(&mut Recorder::default(), RunLimits { max_cycles: None, stop: Some(&STOP) });
         assert_eq!(report.stop_reason, StopReason::Signal);
+    }
+
+    #[test]
+    fn overrun_policies_parse_and_print() {
+        assert_eq!("skip".parse::<OverrunPolicy>(), Ok(OverrunPolicy::Skip));
+        assert_eq!("halt".parse::<OverrunPolicy>(), Ok(OverrunPolicy::Halt));
+        assert_eq!(" allow  12 ".parse::<OverrunPolicy>(), Ok(OverrunPolicy::Allow(12)));
+        assert_eq!(OverrunPolicy::Allow(3).to_string(), "allow 3");
+        for bad in ["", "allow", "allow -1", "allow x", "stop", "skip 2"] {
+            let err = bad.parse::<OverrunPolicy>().unwrap_err();
+            assert!(err.contains("skip") || err.contains("whole number"), "{bad}: {err}");
+        }
+    }
+
+    fn overrunning_run(policy: OverrunPolicy, cycles: u64) -> (RunReport, Recorder) {
+        let (sim, _peer) = LoopbackBus::pair(64);
+        let options = RunnerOptions { overrun_policy: policy, ..RunnerOptions::default() };
+        let mut runner = Runner::with_options(sim, ClockMode::Realtime, Duration::from_millis(2), None, options);
+        let mut system = Recorder { sleep_in_update: Some(Duration::from_millis(5)), ..Recorder::default() };
+        let report = runner.run(&mut system, RunLimits { max_cycles: Some(cycles), stop: None });
+        (report, system)
+    }
+
+    /// Every cycle overruns (5 ms of work in a 2 ms period): `halt` stops after the first,
+    /// `allow 2` after the third, `skip` never; the cause is the compute time, and the
+    /// system sees the count grow in its loop status.
+    #[test]
+    fn the_overrun_policy_decides_when_the_run_stops() {
+        let (halt, _) = overrunning_run(OverrunPolicy::Halt, 10);
+        assert_eq!((halt.stop_reason, halt.cycles, halt.timing.overruns), (StopReason::Overrun, 1, 1));
+        assert_eq!(halt.last_overrun_cause, Some(OverrunCause::Compute));
+        let (allow, system) = overrunning_run(OverrunPolicy::Allow(2), 10);
+        assert_eq!((allow.stop_reason, allow.cycles, allow.timing.overruns), (StopReason::Overrun, 3, 3));
+        let seen: Vec<u64> = system.statuses.iter().map(|s| s.overruns).collect();
+        assert_eq!(seen, vec![0, 1, 2]);
+        assert!(system.statuses[1].last_compute_ns >= 5_000_000, "{:?}", system.statuses[1]);
+        let (skip, _) = overrunning_run(OverrunPolicy::Skip, 4);
+        assert_eq!((skip.stop_reason, skip.cycles, skip.timing.overruns), (StopReason::Duration, 4, 4));
+    }
+
+    /// A command answered in its cycle gives one RX-to-TX sample, no longer than the time
+    /// between its send and the run's end; SYNC and command inter-arrivals are tracked.
+    #[test]
+    fn commands_start_the_rx_to_tx_clock_and_arrivals_are_tracked() {
+        let (sim, mut peer) = LoopbackBus::pair(64);
+        let stepped = ClockMode::Stepped { sync_timeout: Duration::from_millis(100) };
+        let options = RunnerOptions {
+            periodic_rx: vec![(SYNC_ID, "SYNC".into()), (CanId::Standard(0x100), "CMD".into())],
+            ..RunnerOptions::default()
+        };
+        let mut runner = Runner::with_options(sim, stepped, Duration::from_millis(1), None, options);
+        let sent_at = realtime_now_ns();
+        for k in 0..3u8 {
+            peer.send(&Frame::new(CanId::Standard(0x100), &[k]).unwrap()).unwrap();
+            peer.send(&sync()).unwrap();
+        }
+        let report = runner.run(&mut Recorder::default(), RunLimits { max_cycles: Some(3), stop: None });
+        let elapsed = u64::try_from(realtime_now_ns() - sent_at).unwrap();
+        assert_eq!(report.timing.rx_to_tx_ns.count, 3);
+        assert!(report.timing.rx_to_tx_ns.max <= elapsed + elapsed / 1000, "{:?}", report.timing.rx_to_tx_ns);
+        let names: Vec<&str> = report.inter_arrival_ns.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["SYNC", "CMD"]);
+        assert!(report.inter_arrival_ns.iter().all(|(_, p)| p.count == 2));
+        assert_eq!(report.histograms.rx_to_tx_ns.iter().map(|b| b[1]).sum::<u64>(), 3);
     }
 }

@@ -1,7 +1,9 @@
-//! Per-cycle timing: wake-up latency (how late the loop woke after its deadline)
-//! and compute time (read + update + write). Kept as HDR histograms, which record
+//! Per-cycle timing: wake-up latency (how late the loop woke after its deadline),
+//! compute time (read + update + write), RX-to-TX latency, and the inter-arrival
+//! time of periodic incoming messages. Kept as HDR histograms, which record
 //! without allocating, so the statistics cost nothing on the loop's path.
 
+use can_protocol::CanId;
 use hdrhistogram::Histogram;
 use serde::Serialize;
 
@@ -44,6 +46,8 @@ pub struct TimingSummary {
     pub wake_latency_ns: Percentiles,
     /// Compute time per cycle.
     pub compute_ns: Percentiles,
+    /// From a command's receive timestamp to the telemetry sent in answer.
+    pub rx_to_tx_ns: Percentiles,
     /// Cycles that ended after the next deadline.
     pub overruns: u64,
     /// Deadlines skipped to catch up after overruns.
@@ -55,6 +59,7 @@ pub struct TimingSummary {
 pub struct TimingStats {
     wake: Histogram<u64>,
     compute: Histogram<u64>,
+    rx_to_tx: Histogram<u64>,
     overruns: u64,
     skipped_cycles: u64,
 }
@@ -62,11 +67,25 @@ pub struct TimingStats {
 /// Histograms span 1 ns .. 100 s with 3 significant digits.
 const HIST_MAX_NS: u64 = 100_000_000_000;
 
+fn new_histogram() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, HIST_MAX_NS, 3).expect("static histogram bounds are valid")
+}
+
 impl TimingStats {
     /// Empty statistics (allocates the histograms once).
     pub fn new() -> Self {
-        let hist = || Histogram::new_with_bounds(1, HIST_MAX_NS, 3).expect("static histogram bounds are valid");
-        TimingStats { wake: hist(), compute: hist(), overruns: 0, skipped_cycles: 0 }
+        TimingStats {
+            wake: new_histogram(),
+            compute: new_histogram(),
+            rx_to_tx: new_histogram(),
+            overruns: 0,
+            skipped_cycles: 0,
+        }
+    }
+
+    /// Add one RX-to-TX latency, ns.
+    pub fn record_rx_to_tx(&mut self, ns: u64) {
+        self.rx_to_tx.saturating_record(ns.max(1));
     }
 
     /// Add one cycle.
@@ -90,6 +109,7 @@ impl TimingStats {
         TimingSummary {
             wake_latency_ns: percentiles(&self.wake),
             compute_ns: percentiles(&self.compute),
+            rx_to_tx_ns: percentiles(&self.rx_to_tx),
             overruns: self.overruns,
             skipped_cycles: self.skipped_cycles,
         }
@@ -115,6 +135,80 @@ fn percentiles(h: &Histogram<u64>) -> Percentiles {
         p999: h.value_at_quantile(0.999),
         max: h.max(),
     }
+}
+
+/// Inter-arrival times of a fixed set of periodic messages, by CAN ID.
+#[derive(Debug)]
+pub struct ArrivalStats {
+    tracks: Vec<ArrivalTrack>,
+}
+
+#[derive(Debug)]
+struct ArrivalTrack {
+    id: CanId,
+    name: String,
+    last_ns: Option<i64>,
+    histogram: Histogram<u64>,
+}
+
+impl ArrivalStats {
+    /// Track these messages (ID, name); allocates everything now.
+    pub fn new(messages: &[(CanId, String)]) -> Self {
+        let tracks = messages
+            .iter()
+            .map(|(id, name)| ArrivalTrack { id: *id, name: name.clone(), last_ns: None, histogram: new_histogram() })
+            .collect();
+        ArrivalStats { tracks }
+    }
+
+    /// A frame with this ID arrived at `at_ns` (any clock, the same for every call).
+    pub fn record(&mut self, id: CanId, at_ns: i64) {
+        // A handful of tracked messages: a linear scan beats any map.
+        if let Some(track) = self.tracks.iter_mut().find(|t| t.id == id) {
+            if let Some(last) = track.last_ns {
+                track.histogram.saturating_record(u64::try_from(at_ns - last).unwrap_or(0).max(1));
+            }
+            track.last_ns = Some(at_ns);
+        }
+    }
+
+    /// Percentiles per tracked message.
+    pub fn summary(&self) -> Vec<(String, Percentiles)> {
+        self.tracks.iter().map(|t| (t.name.clone(), percentiles(&t.histogram))).collect()
+    }
+}
+
+/// Every histogram of a run, as recorded buckets `[highest equivalent value, count]`
+/// in increasing value (the `histograms.json` of a run directory).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct HistogramDump {
+    /// Wake-up latency, ns.
+    pub wake_latency_ns: Vec<[u64; 2]>,
+    /// Compute time, ns.
+    pub compute_ns: Vec<[u64; 2]>,
+    /// RX-to-TX latency, ns.
+    pub rx_to_tx_ns: Vec<[u64; 2]>,
+    /// Inter-arrival time per message, ns.
+    pub inter_arrival_ns: std::collections::BTreeMap<String, Vec<[u64; 2]>>,
+}
+
+impl HistogramDump {
+    /// Copy out the buckets (allocates: end of run only).
+    pub fn new(stats: &TimingStats, arrivals: &ArrivalStats) -> Self {
+        HistogramDump {
+            wake_latency_ns: buckets(&stats.wake),
+            compute_ns: buckets(&stats.compute),
+            rx_to_tx_ns: buckets(&stats.rx_to_tx),
+            inter_arrival_ns: arrivals.tracks.iter().map(|t| (t.name.clone(), buckets(&t.histogram))).collect(),
+        }
+    }
+}
+
+fn buckets(h: &Histogram<u64>) -> Vec<[u64; 2]> {
+    // Sized once: the report's allocations do not grow with the run (see the no-alloc test).
+    let mut out = Vec::with_capacity(h.iter_recorded().count());
+    out.extend(h.iter_recorded().map(|v| [h.highest_equivalent(v.value_iterated_to()), v.count_at_value()]));
+    out
 }
 
 #[cfg(test)]
@@ -143,5 +237,28 @@ mod tests {
         let mut stats = TimingStats::new();
         stats.record(&CycleTiming { cycle: 0, wake_latency_ns: None, compute_ns: 10, overrun: false });
         assert_eq!(stats.summary().wake_latency_ns.count, 0);
+    }
+
+    /// Frames every 10 ms with one 30 ms gap: nine 10 ms intervals and one 30 ms; other IDs
+    /// are ignored, and the first arrival starts the clock without a sample.
+    #[test]
+    fn inter_arrival_times_are_measured_per_message() {
+        let mut arrivals = ArrivalStats::new(&[(CanId::Standard(0x100), "CMD".into())]);
+        let mut t = 0i64;
+        for k in 0..11 {
+            t += if k == 5 { 30_000_000 } else { 10_000_000 };
+            arrivals.record(CanId::Standard(0x100), t);
+            arrivals.record(CanId::Standard(0x101), t + 1);
+        }
+        let (name, p) = &arrivals.summary()[0];
+        assert_eq!(name, "CMD");
+        assert_eq!(p.count, 10);
+        assert!((p.min as f64 - 1e7).abs() <= 1e4 && (p.max as f64 - 3e7).abs() <= 3e4, "{p:?}");
+        let dump = HistogramDump::new(&TimingStats::new(), &arrivals);
+        let buckets = &dump.inter_arrival_ns["CMD"];
+        assert_eq!(buckets.iter().map(|b| b[1]).sum::<u64>(), 10);
+        assert_eq!(buckets.len(), 2, "{buckets:?}");
+        assert_eq!(buckets[0][1], 9);
+        assert!(dump.wake_latency_ns.is_empty());
     }
 }

@@ -4,13 +4,17 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use can_protocol::{Database, TVC_BENCH_DBC};
 use clap::{Args, Parser, Subcommand};
 use hil_core::log::{LogLayout, LogWriter};
-use hil_core::{Bus, ClockMode, LoopbackBus, RunLimits, RunReport, Runner, SocketCanBus, StopReason};
+use hil_core::rt::{RtRequest, RtStatus};
+use hil_core::{
+    Bus, ClockMode, LoopbackBus, OverrunPolicy, RunLimits, RunReport, Runner, RunnerOptions, SocketCanBus, StopReason,
+};
 use serde_json::json;
 use thiserror::Error;
 
@@ -62,6 +66,19 @@ pub struct RunArgs {
     /// config's loop.sync_timeout_s).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub sync_timeout: Option<f64>,
+    /// Realtime clock: SCHED_FIFO priority of the loop thread, 1..99; 0 runs at normal
+    /// priority (default: the config's realtime.priority).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(0..=99))]
+    pub priority: Option<u8>,
+    /// Realtime clock: pin the loop thread to this CPU (default: the config's realtime.cpu).
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
+    /// Realtime clock: `skip`, `halt` or `allow N` (default: the config's loop.overrun_policy).
+    #[arg(long, value_name = "POLICY")]
+    pub overrun: Option<OverrunPolicy>,
+    /// Show progress on stderr once a second (default: when stderr is a terminal).
+    #[arg(long)]
+    pub progress: bool,
 }
 
 /// Why a run could not start or finish.
@@ -129,12 +146,19 @@ struct RunPlan {
     database: Database,
     dbc_name: String,
     config_name: String,
+    /// The configuration's text, as read (copied into the run directory).
+    config_text: String,
+    overrun_policy: OverrunPolicy,
+    rt_request: RtRequest,
 }
 
 fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
-    let config = match &args.config {
-        Some(path) => BenchConfig::from_file(path)?,
-        None => BenchConfig::embedded()?,
+    let (config, config_text) = match &args.config {
+        Some(path) => {
+            let config = BenchConfig::from_file(path)?;
+            (config, std::fs::read_to_string(path).unwrap_or_default())
+        }
+        None => (BenchConfig::embedded()?, crate::config::DEFAULT_CONFIG_TOML.to_string()),
     };
     let period = config.loop_.period_s;
     let duration = args.duration.unwrap_or(config.loop_.duration_s);
@@ -161,9 +185,21 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
             (db, name)
         }
     };
+    let rt = &config.realtime;
+    let priority = args.priority.unwrap_or(rt.priority);
+    let rt_request = RtRequest {
+        priority: (priority > 0).then_some(priority),
+        cpu: args.cpu.or(rt.cpu),
+        lock_memory: rt.lock_memory,
+        busy_wait_us: rt.busy_wait_us,
+        prefault_stack_bytes: rt.prefault_stack_kib * 1024,
+    };
     Ok(RunPlan {
         iface: args.bus.clone().unwrap_or_else(|| config.bus.interface.clone()),
         clock: args.clock.unwrap_or(config.loop_.clock),
+        overrun_policy: args.overrun.unwrap_or(config.loop_.overrun_policy),
+        rt_request,
+        config_text,
         cycles,
         sync_timeout: Duration::from_secs_f64(sync_timeout_s),
         database,
@@ -210,6 +246,10 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         ClockKind::Realtime => ClockMode::Realtime,
         ClockKind::Stepped => ClockMode::Stepped { sync_timeout: plan.sync_timeout },
     };
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).map_err(|e| AppError::Output(format!("--out {}: {e}", dir.display())))?;
+        write_file(&dir.join("config.toml"), &plan.config_text)?;
+    }
     let (log, writer) = match &args.out {
         Some(dir) => {
             let layout = LogLayout {
@@ -217,6 +257,7 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
                 signal_names: hil_core::BenchSystem::signal_names(&bench),
                 database: plan.database.clone(),
                 period_s,
+                interface: plan.iface.clone(),
             };
             let (producer, writer) = LogWriter::start(layout, 1 << 16)
                 .map_err(|e| AppError::Output(format!("--out {}: {e}", dir.display())))?;
@@ -225,9 +266,9 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         None => (None, None),
     };
     let limits = RunLimits { max_cycles: plan.cycles, stop: Some(install_stop_handler()) };
-    let period = Duration::from_secs_f64(period_s);
+    let show_progress = args.progress || is_terminal(libc::STDERR_FILENO);
 
-    let (report, standin) = if plan.iface == "loopback" {
+    let (execution, standin) = if plan.iface == "loopback" {
         let (sim_end, peer_end) = LoopbackBus::pair(4096);
         let stepped = plan.clock == ClockKind::Stepped;
         // Unbounded runs get a stepped stand-in that goes on until the simulator stops.
@@ -241,21 +282,21 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
             standin_cycles,
         )
         .map_err(|e| AppError::Output(format!("cannot start the flight-computer stand-in: {e}")))?;
-        let (report, log) = execute(sim_end, clock, period, log, &mut bench, limits, &plan);
-        drop(log);
+        let execution = execute(sim_end, clock, log, &mut bench, limits, &plan, show_progress)?;
         let standin = handle.join().ok();
-        (report, standin)
+        (execution, standin)
     } else {
         let bus = SocketCanBus::open(&plan.iface)?;
-        let (report, log) = execute(bus, clock, period, log, &mut bench, limits, &plan);
-        drop(log);
-        (report, None)
+        (execute(bus, clock, log, &mut bench, limits, &plan, show_progress)?, None)
     };
     if let Some(writer) = writer {
         writer.finish().map_err(|e| AppError::Output(format!("writing the run's logs: {e}")))?;
     }
+    let stopped_early = execution.report.stop_reason == StopReason::SyncTimeout && plan.cycles.is_some();
+    let halted = execution.report.stop_reason == StopReason::Overrun;
     let outcome = RunOutcome {
-        report,
+        report: execution.report,
+        rt: execution.rt,
         tracking: bench.tracking(),
         rx: bench.protocol().counters(),
         tx_clamped: bench.protocol().tx_clamped(),
@@ -264,31 +305,107 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
     print_summary(&plan, &outcome);
     if let Some(dir) = &args.out {
         write_summary_json(dir, &plan, &outcome)?;
+        let histograms =
+            serde_json::to_string(&outcome.report.histograms).map_err(|e| AppError::Output(e.to_string()))?;
+        write_file(&dir.join("histograms.json"), &(histograms + "\n"))?;
     }
-    let stopped_early = report.stop_reason == StopReason::SyncTimeout && plan.cycles.is_some();
-    Ok(if stopped_early { ExitCode::from(3) } else { ExitCode::SUCCESS })
+    Ok(if stopped_early || halted { ExitCode::from(3) } else { ExitCode::SUCCESS })
 }
 
-/// Run the loop on one bus; hands back the log producer so the caller can close it.
-fn execute<B: Bus>(
+fn write_file(path: &Path, text: &str) -> Result<(), AppError> {
+    std::fs::write(path, text).map_err(|e| AppError::Output(format!("cannot write {}: {e}", path.display())))
+}
+
+fn is_terminal(fd: libc::c_int) -> bool {
+    // SAFETY: isatty only inspects the descriptor.
+    unsafe { libc::isatty(fd) == 1 }
+}
+
+/// What the loop thread hands back.
+struct Execution {
+    report: RunReport,
+    rt: RtStatus,
+}
+
+/// Stack of the loop thread: room for the prefaulted part and the models.
+const LOOP_STACK_BYTES: usize = 8 << 20;
+
+/// Run the loop on its own thread (real-time setup applies to it alone) while this thread
+/// shows progress; the log producer is dropped at the end so the writer can finish.
+fn execute<B: Bus + Send>(
     bus: B,
     clock: ClockMode,
-    period: Duration,
     log: Option<hil_core::log::LogProducer>,
     bench: &mut TvcBench,
     limits: RunLimits,
     plan: &RunPlan,
-) -> (RunReport, Option<hil_core::log::LogProducer>) {
-    let mut runner = Runner::new(bus, clock, period, log);
-    println!(
-        "tvc-hil ready bus={} clock={} period_s={}",
-        plan.iface,
-        clock_name(plan.clock),
-        plan.config.loop_.period_s
-    );
-    let _ = std::io::stdout().flush();
-    let report = runner.run(bench, limits);
-    (report, runner.take_log())
+    show_progress: bool,
+) -> Result<Execution, AppError> {
+    let c = &plan.config;
+    let progress = Arc::new(AtomicU64::new(0));
+    let periodic_rx = ["SYNC", "TVC_CMD"]
+        .iter()
+        .filter_map(|name| plan.database.message(name).map(|m| (m.id, m.name.clone())))
+        .collect();
+    let options = RunnerOptions {
+        overrun_policy: plan.overrun_policy,
+        busy_wait: Duration::from_micros(plan.rt_request.busy_wait_us),
+        periodic_rx,
+        signal_decimation: c.log.signal_decimation,
+        progress: Some(progress.clone()),
+    };
+    let period = Duration::from_secs_f64(c.loop_.period_s);
+    let rt_request = if clock == ClockMode::Realtime { plan.rt_request } else { RtRequest::NONE };
+    std::thread::scope(|scope| {
+        let handle = std::thread::Builder::new()
+            .name("tvc-hil-loop".into())
+            .stack_size(LOOP_STACK_BYTES)
+            .spawn_scoped(scope, move || {
+                let rt = hil_core::rt::apply(&rt_request);
+                for warning in &rt.warnings {
+                    eprintln!("warning: {warning}");
+                }
+                let mut runner = Runner::with_options(bus, clock, period, log, options);
+                println!(
+                    "tvc-hil ready bus={} clock={} period_s={} scheduling={} {}",
+                    plan.iface,
+                    clock_name(plan.clock),
+                    c.loop_.period_s,
+                    rt.obtained.policy,
+                    rt.obtained.priority
+                );
+                let _ = std::io::stdout().flush();
+                let report = runner.run(bench, limits);
+                drop(runner.take_log());
+                Execution { report, rt }
+            })
+            .map_err(|e| AppError::Output(format!("cannot start the loop thread: {e}")))?;
+        if show_progress {
+            report_progress(&handle, &progress, plan);
+        }
+        handle.join().map_err(|_| AppError::Output("the loop thread panicked".into()))
+    })
+}
+
+/// Once a second on stderr: cycles done, model time, and the speed against real time.
+fn report_progress<T>(handle: &std::thread::ScopedJoinHandle<'_, T>, progress: &AtomicU64, plan: &RunPlan) {
+    let start = Instant::now();
+    let period_s = plan.config.loop_.period_s;
+    let mut next = Duration::from_secs(1);
+    while !handle.is_finished() {
+        std::thread::sleep(Duration::from_millis(50));
+        if start.elapsed() < next {
+            continue;
+        }
+        next += Duration::from_secs(1);
+        let done = progress.load(Ordering::Relaxed);
+        let model_s = done as f64 * period_s;
+        let total = plan.cycles.map_or(String::new(), |n| format!(" of {n} ({:.0}%)", 100.0 * done as f64 / n as f64));
+        eprintln!(
+            "progress: {done} cycles{total}, {model_s:.1} s model time, {:.1}x real time",
+            model_s / start.elapsed().as_secs_f64()
+        );
+    }
 }
 
 fn clock_name(clock: ClockKind) -> &'static str {
@@ -305,6 +422,7 @@ fn us(ns: f64) -> String {
 /// Everything a finished run reports, for the terminal summary and `summary.json`.
 struct RunOutcome {
     report: RunReport,
+    rt: RtStatus,
     tracking: Tracking,
     rx: RxCounters,
     tx_clamped: u64,
@@ -312,7 +430,7 @@ struct RunOutcome {
 }
 
 fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
-    let RunOutcome { report: r, tracking: t, rx, tx_clamped, standin } = outcome;
+    let RunOutcome { report: r, rt, tracking: t, rx, tx_clamped, standin } = outcome;
     let period = plan.config.loop_.period_s;
     println!(
         "run: {} cycles ({:.3} s model time) on {}, {} clock, period {} ms, {} substeps; stopped: {:?}",
@@ -348,14 +466,37 @@ fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
     }
     let c = &r.timing.compute_ns;
     println!(
-        "timing: compute min/avg/p99/max = {}/{}/{}/{} us; overruns {} ({} deadlines skipped)",
+        "timing: compute min/avg/p99/max = {}/{}/{}/{} us; overruns {} ({} deadlines skipped, policy {})",
         us(c.min as f64),
         us(c.avg),
         us(c.p99 as f64),
         us(c.max as f64),
         r.timing.overruns,
-        r.timing.skipped_cycles
+        r.timing.skipped_cycles,
+        r.overrun_policy
     );
+    let l = &r.timing.rx_to_tx_ns;
+    if l.count > 0 {
+        println!(
+            "timing: rx-to-tx latency min/avg/p99/max = {}/{}/{}/{} us over {} commands",
+            us(l.min as f64),
+            us(l.avg),
+            us(l.p99 as f64),
+            us(l.max as f64),
+            l.count
+        );
+    }
+    if plan.clock == ClockKind::Realtime {
+        let o = &rt.obtained;
+        println!(
+            "rt: {} priority {}, cpu {}, memory {}{}",
+            o.policy,
+            o.priority,
+            o.cpu.map_or("not pinned".to_string(), |c| c.to_string()),
+            if o.memory_locked { "locked" } else { "not locked" },
+            if rt.warnings.is_empty() { String::new() } else { format!(" ({} warnings)", rt.warnings.len()) }
+        );
+    }
     if let Some(s) = standin {
         println!(
             "stand-in: {} commands sent, {} frames received, {} E2E errors",
@@ -368,7 +509,11 @@ fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
 }
 
 fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Result<(), AppError> {
-    let RunOutcome { report: r, tracking: t, rx, tx_clamped, standin } = outcome;
+    let RunOutcome { report: r, rt, tracking: t, rx, tx_clamped, standin } = outcome;
+    let mut timing = serde_json::to_value(r.timing).map_err(|e| AppError::Output(e.to_string()))?;
+    timing["overrun_policy"] = json!(r.overrun_policy);
+    timing["last_overrun_cause"] = json!(r.last_overrun_cause);
+    timing["inter_arrival_ns"] = r.inter_arrival_ns.iter().map(|(name, p)| (name.clone(), json!(p))).collect();
     let summary = json!({
         "cycles": r.cycles,
         "clock": clock_name(plan.clock),
@@ -395,7 +540,8 @@ fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Resul
             "overflow": r.bus.tx_overflow,
             "clamped_values": tx_clamped,
         },
-        "timing": r.timing,
+        "timing": timing,
+        "rt": rt,
         "log": { "dropped": r.log_dropped },
         "tracking": t,
         "standin": standin,

@@ -5,7 +5,7 @@
 //! Write: telemetry from the actuators' measured strokes (the deflection is
 //! recovered from the strokes, as the EMA controllers do from their LVDTs).
 
-use hil_core::{BenchSystem, FrameKind, RxFrame, TxQueue};
+use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
 use nalgebra::Vector2;
 use serde::Serialize;
 
@@ -150,7 +150,7 @@ impl BenchSystem for TvcBench {
         self.cycles += 1;
     }
 
-    fn write(&mut self, cycle: u64, tx: &mut TxQueue) {
+    fn write(&mut self, cycle: u64, _status: &LoopStatus, tx: &mut TxQueue) {
         let status = [self.status(0), self.status(1)];
         let (pitch, yaw) = (self.measured_deg[0], self.measured_deg[1]);
         self.protocol.telemetry(cycle, pitch, yaw, &status, &mut |frame| tx.push(frame));

@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use ema_models::{ControllerParams, EmaParams, MotorParams, ParamError, PdeParams, TransmissionParams};
+use hil_core::OverrunPolicy;
 use serde::Deserialize;
 use thiserror::Error;
 
@@ -61,6 +62,52 @@ pub struct LoopConfig {
     pub duration_s: f64,
     /// Stepped clock: stop when no SYNC arrives for this long, s.
     pub sync_timeout_s: f64,
+    /// Realtime clock: what an overrun does, `"skip"` (drop the missed cycles and count
+    /// them), `"halt"` (stop the run) or `"allow N"` (skip up to N, stop at the next).
+    #[serde(default, deserialize_with = "overrun_policy")]
+    pub overrun_policy: OverrunPolicy,
+}
+
+fn overrun_policy<'de, D: serde::Deserializer<'de>>(d: D) -> Result<OverrunPolicy, D::Error> {
+    let text = String::deserialize(d)?;
+    text.parse().map_err(serde::de::Error::custom)
+}
+
+/// `[realtime]`: how the loop thread runs under the realtime clock. What the process may
+/// not do (no privileges) is reported and the loop runs on at normal priority.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeConfig {
+    /// SCHED_FIFO priority 1..=99; 0 runs at normal priority.
+    pub priority: u8,
+    /// Pin the loop thread to this CPU.
+    pub cpu: Option<usize>,
+    /// Lock the process's memory (`mlockall`).
+    pub lock_memory: bool,
+    /// Sleep to this long before each deadline and spin the rest, µs (0: no busy wait).
+    pub busy_wait_us: u64,
+    /// Stack touched before the loop starts, KiB.
+    pub prefault_stack_kib: usize,
+}
+
+impl Default for RealtimeConfig {
+    fn default() -> Self {
+        RealtimeConfig { priority: 80, cpu: None, lock_memory: true, busy_wait_us: 0, prefault_stack_kib: 512 }
+    }
+}
+
+/// `[log]`: what the run directory records.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogConfig {
+    /// Write `signals.csv` every this many cycles (1: every cycle).
+    pub signal_decimation: u32,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        LogConfig { signal_decimation: 1 }
+    }
 }
 
 /// `[bus]`: where frames go.
@@ -171,6 +218,12 @@ pub struct BenchConfig {
     pub actuator: Vec<ActuatorConfig>,
     /// Flight-computer stand-in for the loopback bus.
     pub standin: StandinConfig,
+    /// Real-time treatment of the loop thread.
+    #[serde(default)]
+    pub realtime: RealtimeConfig,
+    /// Run-directory logging.
+    #[serde(default)]
+    pub log: LogConfig,
 }
 
 impl BenchConfig {
@@ -229,6 +282,25 @@ impl BenchConfig {
         positive("loop.sync_timeout_s", l.sync_timeout_s)?;
         if self.bus.interface.is_empty() {
             return Err(ParamError::new("bus.interface", "must not be empty"));
+        }
+        let rt = &self.realtime;
+        if rt.priority > 99 {
+            return Err(ParamError::new(
+                "realtime.priority",
+                format!("must be 0..=99 (0: normal), got {}", rt.priority),
+            ));
+        }
+        if rt.busy_wait_us as f64 * 1e-6 >= l.period_s {
+            return Err(ParamError::new("realtime.busy_wait_us", "must be shorter than the loop period"));
+        }
+        if rt.prefault_stack_kib * 1024 > hil_core::rt::MAX_PREFAULT_STACK_BYTES {
+            return Err(ParamError::new(
+                "realtime.prefault_stack_kib",
+                format!("at most {} KiB", hil_core::rt::MAX_PREFAULT_STACK_BYTES / 1024),
+            ));
+        }
+        if self.log.signal_decimation == 0 {
+            return Err(ParamError::new("log.signal_decimation", "must be at least 1"));
         }
         if self.bus.max_counter_jump == 0 {
             return Err(ParamError::new("bus.max_counter_jump", "must be at least 1"));
@@ -334,6 +406,24 @@ mod tests {
     fn an_out_of_range_value_names_its_key() {
         let msg = error_for(|t| t.replacen("rotor_inertia_kg_m2 = 1.5e-4", "rotor_inertia_kg_m2 = -1.0", 1));
         assert!(msg.contains("actuator[0].motor.rotor_inertia_kg_m2"), "{msg}");
+    }
+
+    #[test]
+    fn the_overrun_policy_and_realtime_table_are_read_and_checked() {
+        let c = BenchConfig::embedded().unwrap();
+        assert_eq!(c.loop_.overrun_policy, OverrunPolicy::Skip);
+        assert_eq!(c.realtime, RealtimeConfig::default());
+        let text = DEFAULT_CONFIG_TOML.replacen("overrun_policy = \"skip\"", "overrun_policy = \"allow 5\"", 1);
+        let c = BenchConfig::from_toml(&text, "x.toml").unwrap();
+        assert_eq!(c.loop_.overrun_policy, OverrunPolicy::Allow(5));
+        let msg = error_for(|t| t.replacen("overrun_policy = \"skip\"", "overrun_policy = \"sometimes\"", 1));
+        assert!(msg.contains("loop.overrun_policy") && msg.contains("\"skip\", \"halt\" or \"allow N\""), "{msg}");
+        let msg = error_for(|t| t.replacen("priority = 80 ", "priority = 120 ", 1));
+        assert!(msg.contains("realtime.priority") && msg.contains("0..=99"), "{msg}");
+        let msg = error_for(|t| t.replacen("busy_wait_us = 0 ", "busy_wait_us = 1000 ", 1));
+        assert!(msg.contains("realtime.busy_wait_us"), "{msg}");
+        let msg = error_for(|t| t.replacen("signal_decimation = 1 ", "signal_decimation = 0 ", 1));
+        assert!(msg.contains("log.signal_decimation"), "{msg}");
     }
 
     #[test]

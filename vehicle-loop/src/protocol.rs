@@ -220,7 +220,7 @@ impl BenchProtocol {
             pitch_deg: m.signals[self.cmd_pitch].decode(frame.data()),
             yaw_deg: m.signals[self.cmd_yaw].decode(frame.data()),
         };
-        (FrameKind::Other, Some(command))
+        (FrameKind::Command, Some(command))
     }
 
     /// Queue this cycle's telemetry: EMA statuses when due, then TVC_STATE (always last).

@@ -2,7 +2,7 @@
 //! frames go straight into the system, as the loop would hand them over.
 
 use can_protocol::{CanId, Database, E2eSender, Frame, TVC_BENCH_DBC};
-use hil_core::{BenchSystem, FrameKind, RxFrame, TxQueue};
+use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
 use proptest::prelude::*;
 use vehicle_loop::bench::TvcBench;
 use vehicle_loop::config::BenchConfig;
@@ -45,7 +45,7 @@ fn run_cycles(bench: &mut TvcBench, cycles: u64) {
     for k in 0..cycles {
         bench.update(k);
         tx.clear();
-        bench.write(k, &mut tx);
+        bench.write(k, &LoopStatus::default(), &mut tx);
     }
 }
 
@@ -53,7 +53,7 @@ fn run_cycles(bench: &mut TvcBench, cycles: u64) {
 fn bad_crc_and_stale_counters_are_rejected_and_the_last_good_command_holds() {
     let mut b = bench();
     let mut fc = Fc::new();
-    assert_eq!(b.on_frame(&rx(fc.command(1.0, 0.0))), FrameKind::Other);
+    assert_eq!(b.on_frame(&rx(fc.command(1.0, 0.0))), FrameKind::Command);
     // Held back now, replayed at the end: a stale counter.
     let stale = fc.command(3.0, 0.0);
     // The next good frame: its counter moves by 2 (allowed), then it comes again (repeated).

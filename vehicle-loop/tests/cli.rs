@@ -137,3 +137,83 @@ fn the_high_fidelity_config_runs() {
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("run: 1200 cycles") && out.contains("0 bad CRC") && out.contains("0 E2E errors"), "{out}");
 }
+
+/// The run directory holds the effective configuration, the CAN trace of every frame both
+/// ways, and the histograms; in lockstep each cycle answers exactly one command, so every
+/// count follows from the cycle count the run was asked for.
+#[test]
+fn a_run_directory_holds_the_config_the_can_trace_and_the_histograms() {
+    let dir = std::env::temp_dir().join(format!("tvc-hil-rundir-{}", std::process::id()));
+    let cycles = 200u64;
+    let (code, out, err) = run(&["run", "--clock", "stepped", "--duration", "0.2", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert_eq!(config, vehicle_loop::config::DEFAULT_CONFIG_TOML);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["cycles"], cycles);
+    // The stand-in sends TVC_CMD then SYNC per cycle; the bench answers with TVC_STATE every
+    // cycle and EMA1/EMA2_STATUS every fifth (cycle times 1 ms and 5 ms in the DBC).
+    let rx = 2 * cycles;
+    let tx = cycles + 2 * cycles / 5;
+    assert_eq!(summary["rx"]["frames"], rx);
+    assert_eq!(summary["tx"]["frames"], tx);
+    let trace = std::fs::read_to_string(dir.join("can.log")).unwrap();
+    assert_eq!(trace.lines().count() as u64, rx + tx);
+    let (cmd, state) = (trace.matches(" loopback 100#").count(), trace.matches(" loopback 180#").count());
+    assert_eq!((cmd as u64, state as u64), (cycles, cycles));
+    let histograms: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("histograms.json")).unwrap()).unwrap();
+    let total = |h: &serde_json::Value| h.as_array().unwrap().iter().map(|b| b[1].as_u64().unwrap()).sum::<u64>();
+    assert_eq!(total(&histograms["compute_ns"]), cycles);
+    assert_eq!(total(&histograms["rx_to_tx_ns"]), cycles);
+    assert_eq!(total(&histograms["wake_latency_ns"]), 0, "no wake-ups under the stepped clock");
+    assert_eq!(total(&histograms["inter_arrival_ns"]["SYNC"]), cycles - 1);
+    assert_eq!(summary["timing"]["rx_to_tx_ns"]["count"], cycles);
+    assert_eq!(summary["timing"]["overrun_policy"], "skip");
+    // Real-time treatment is for the realtime clock only.
+    assert_eq!(summary["rt"]["requested"]["priority"], serde_json::Value::Null);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Realtime options on the command line: a priority out of range and an unknown overrun
+/// policy are refused by name; `--overrun halt` with a period no loop can keep stops the run
+/// at its first overrun with exit code 3.
+#[test]
+fn realtime_options_are_checked_and_halt_stops_the_run() {
+    let (code, _, err) = run(&["run", "--priority", "120", "--duration", "0.01"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--priority"), "{err}");
+    let (code, _, err) = run(&["run", "--overrun", "sometimes", "--duration", "0.01"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--overrun") && err.contains("allow N"), "{err}");
+    // A 100 µs period of 100 PWM-chain substeps (~0.4 µs each, so ~40 µs of work) plus
+    // a wake-up of tens of µs on this kernel: the first overrun comes within the second.
+    let dir = std::env::temp_dir().join(format!("tvc-hil-halt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("tight.toml");
+    let shipped =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/callisto-pwm.toml")).unwrap();
+    let text = shipped.replacen("period_s = 0.001 ", "period_s = 0.0001 ", 1).replacen(
+        "substeps = 1000 ",
+        "substeps = 100 ",
+        1,
+    );
+    assert_ne!(text, shipped);
+    std::fs::write(&path, text).unwrap();
+    let (code, out, err) =
+        run(&["run", "--config", path.to_str().unwrap(), "--overrun", "halt", "--duration", "1", "--priority", "0"]);
+    assert_eq!(code, 3, "{out}{err}");
+    assert!(out.contains("stopped: Overrun") && out.contains("overruns 1 ") && out.contains("policy halt"), "{out}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A batch run faster than real time reports its progress once a second when asked.
+#[test]
+fn a_batch_run_shows_progress() {
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/callisto-pwm.toml");
+    let (code, out, err) = run(&["run", "--config", config, "--clock", "stepped", "--duration", "3", "--progress"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let line = err.lines().find(|l| l.starts_with("progress: ")).expect(&err);
+    assert!(line.contains(" of 3000 (") && line.contains("x real time"), "{line}");
+}

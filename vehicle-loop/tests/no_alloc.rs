@@ -1,0 +1,115 @@
+//! The real-time cycle never allocates: a counting global allocator (per thread) counts
+//! every allocation the loop thread makes while the whole bench runs (read → update →
+//! write with the richest shipped models, the log ring fed, statistics recorded), once
+//! for a short run and once for a run ten times longer. Start-up and the end-of-run
+//! report allocate the same in both; any per-cycle allocation would show as a difference
+//! of at least the extra cycles.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::Path;
+use std::time::Duration;
+
+use can_protocol::{Database, TVC_BENCH_DBC};
+use hil_core::log::{LogLayout, LogWriter};
+use hil_core::{ClockMode, LoopbackBus, OverrunPolicy, RunLimits, Runner, RunnerOptions, StopReason};
+use vehicle_loop::bench::TvcBench;
+use vehicle_loop::config::BenchConfig;
+use vehicle_loop::protocol::BenchProtocol;
+use vehicle_loop::stand::TestStand;
+
+struct CountingAllocator;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn count_one() {
+    // try_with: the counter may already be gone while a thread is being torn down.
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+// SAFETY: defers every operation to the system allocator; only counts.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count_one();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count_one();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count_one();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+/// Allocations made by this thread inside `runner.run` for `cycles` realtime cycles of the
+/// given shipped configuration, with a realtime stand-in on the other end and a log writer.
+fn allocations_in_run(config: &str, cycles: u64) -> u64 {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(config);
+    let c = BenchConfig::from_file(&path).expect("shipped config");
+    // A 200 µs period keeps the test quick; the physics step stays the config's.
+    let substep_s = c.loop_.period_s / f64::from(c.loop_.substeps);
+    let substeps = (200e-6 / substep_s).round().max(1.0) as u32;
+    let period_s = substep_s * f64::from(substeps);
+    let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
+    let protocol = BenchProtocol::new(db.clone(), period_s, c.bus.max_counter_jump).unwrap();
+    let stand = TestStand::new(&c.stand, &c.actuator).unwrap();
+    let mut bench = TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, period_s, substeps);
+    let dir = std::env::temp_dir().join(format!("tvc-hil-no-alloc-{}-{cycles}", std::process::id()));
+    let layout = LogLayout {
+        dir: dir.clone(),
+        signal_names: hil_core::BenchSystem::signal_names(&bench),
+        database: db.clone(),
+        period_s,
+        interface: "loopback".into(),
+    };
+    let (log, writer) = LogWriter::start(layout, 1 << 16).unwrap();
+    let (sim, peer) = LoopbackBus::pair(4096);
+    let standin =
+        vehicle_loop::standin::spawn(peer, db.clone(), c.standin.steps.clone(), period_s, false, cycles).unwrap();
+    let options = RunnerOptions {
+        overrun_policy: OverrunPolicy::Skip,
+        periodic_rx: vec![(db.message("TVC_CMD").unwrap().id, "TVC_CMD".into())],
+        ..RunnerOptions::default()
+    };
+    let period = Duration::from_secs_f64(period_s);
+    let mut runner = Runner::with_options(sim, ClockMode::Realtime, period, Some(log), options);
+    let limits = RunLimits { max_cycles: Some(cycles), stop: None };
+    let before = allocations();
+    let report = runner.run(&mut bench, limits);
+    let during = allocations() - before;
+    assert_eq!(report.stop_reason, StopReason::Duration);
+    assert!(report.bus.rx_frames > cycles / 2, "the stand-in sent too little: {:?}", report.bus);
+    drop(runner);
+    writer.finish().unwrap();
+    standin.join().unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    during
+}
+
+#[test]
+fn the_cycle_allocates_nothing_with_the_default_models() {
+    let short = allocations_in_run("callisto.toml", 300);
+    let long = allocations_in_run("callisto.toml", 3000);
+    assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
+}
+
+#[test]
+fn the_cycle_allocates_nothing_with_the_switched_drive_chain() {
+    let short = allocations_in_run("callisto-pwm.toml", 300);
+    let long = allocations_in_run("callisto-pwm.toml", 3000);
+    assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
+}
