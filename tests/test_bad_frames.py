@@ -27,7 +27,7 @@ INJECT_AT = 50
 JUNK_CYCLES = range(60, 65)
 NEW_CMD_AT = 400
 FIRST_DEG, BAD_DEG, NEW_DEG = 1.0, 3.0, 1.5
-KNOWN_IDS = {0x080, 0x100, 0x180, 0x201, 0x202}
+KNOWN_IDS = {0x080, 0x100, 0x180, 0x1F0, 0x201, 0x202}
 
 
 def build_injections(emu: FcEmulator):

@@ -34,8 +34,8 @@ def test_the_trace_is_the_bus_traffic_and_replays(bench, vcan_iface):
         f"{len(trace)} trace lines, summary counts {summary['rx']['frames']} rx + {summary['tx']['frames']} tx"
     assert all(m.channel == vcan_iface for m in trace), {m.channel for m in trace}
 
-    # Split the trace by direction: the simulator only sends 0x180/0x201/0x202.
-    sim_ids = {0x180, 0x201, 0x202}
+    # Split the trace by direction: the simulator only sends these (TVC_LOOP: realtime clock only).
+    sim_ids = {0x180, 0x1F0, 0x201, 0x202}
     sent_by_sim = [f for f in frames_of(trace) if f[0] in sim_ids]
     sent_by_peer = [f for f in frames_of(trace) if f[0] not in sim_ids]
     got = [(c.arbitration_id, c.is_extended, bytes(c.data)) for c in run.emu.received]

@@ -241,6 +241,7 @@ fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
 fn run(args: RunArgs) -> Result<ExitCode, AppError> {
     let plan = plan(&args)?;
     let mut bench = build_bench(&plan)?;
+    bench.send_loop_status(plan.clock == ClockKind::Realtime);
     let period_s = plan.config.loop_.period_s;
     let clock = match plan.clock {
         ClockKind::Realtime => ClockMode::Realtime,

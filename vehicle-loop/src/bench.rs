@@ -3,7 +3,8 @@
 //! Read: each accepted TVC command is clamped to the gimbal range and turned into
 //! stroke commands once (inverse kinematics). Update: `substeps` physics steps.
 //! Write: telemetry from the actuators' measured strokes (the deflection is
-//! recovered from the strokes, as the EMA controllers do from their LVDTs).
+//! recovered from the strokes, as the EMA controllers do from their LVDTs), and under
+//! the realtime clock the loop's own health (TVC_LOOP).
 
 use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
 use nalgebra::Vector2;
@@ -39,6 +40,7 @@ pub struct TvcBench {
     error_sq_sum: Vector2<f64>,
     error_max: Vector2<f64>,
     cycles: u64,
+    send_loop_status: bool,
 }
 
 /// Columns of `signals.csv`.
@@ -76,7 +78,14 @@ impl TvcBench {
             error_sq_sum: Vector2::zeros(),
             error_max: Vector2::zeros(),
             cycles: 0,
+            send_loop_status: false,
         }
+    }
+
+    /// Put the loop's health (TVC_LOOP) on the bus: for the realtime clock, where it means
+    /// something; stepped runs leave it out so that their frames stay bit-identical.
+    pub fn send_loop_status(&mut self, on: bool) {
+        self.send_loop_status = on;
     }
 
     /// The protocol binding (counters, DBC).
@@ -150,10 +159,11 @@ impl BenchSystem for TvcBench {
         self.cycles += 1;
     }
 
-    fn write(&mut self, cycle: u64, _status: &LoopStatus, tx: &mut TxQueue) {
+    fn write(&mut self, cycle: u64, loop_status: &LoopStatus, tx: &mut TxQueue) {
         let status = [self.status(0), self.status(1)];
         let (pitch, yaw) = (self.measured_deg[0], self.measured_deg[1]);
-        self.protocol.telemetry(cycle, pitch, yaw, &status, &mut |frame| tx.push(frame));
+        let health = self.send_loop_status.then_some(loop_status);
+        self.protocol.telemetry(cycle, pitch, yaw, &status, health, &mut |frame| tx.push(frame));
     }
 
     fn signal_names(&self) -> Vec<String> {

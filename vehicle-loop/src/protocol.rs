@@ -4,7 +4,7 @@
 //! counters live here too.
 
 use can_protocol::{Database, E2eError, E2eReceiver, E2eSender, Frame, MessageDef};
-use hil_core::{FrameKind, RxFrame};
+use hil_core::{FrameKind, LoopStatus, OverrunCause, RxFrame};
 use serde::Serialize;
 use thiserror::Error;
 
@@ -98,7 +98,22 @@ pub struct BenchProtocol {
     last_sync_counter: Option<u8>,
     counters: RxCounters,
     tx_clamped: u64,
+    /// TVC_LOOP, when the DBC has it: message, its four value signals, sender, period.
+    loop_status: Option<LoopStatusMessage>,
 }
+
+/// The loop-health message (`TVC_LOOP`): optional in a user's DBC.
+#[derive(Debug)]
+struct LoopStatusMessage {
+    index: usize,
+    /// OverrunCount, ComputeTime, WakeLatency, LastOverrunCause.
+    signals: [usize; 4],
+    e2e: E2eSender,
+    every_cycles: u64,
+}
+
+/// The signals of `TVC_LOOP`, in the order of [`LoopStatusMessage::signals`].
+const LOOP_SIGNALS: [&str; 4] = ["OverrunCount", "ComputeTime", "WakeLatency", "LastOverrunCause"];
 
 fn message(db: &Database, name: &'static str) -> Result<usize, ProtocolError> {
     db.message_index(name).ok_or(ProtocolError::MissingMessage(name))
@@ -136,7 +151,20 @@ impl BenchProtocol {
                 status_signals[k][j] = signal(&db.messages[status[k]], EMA_STATUS_MESSAGES[k], name)?;
             }
         }
+        let loop_status = match db.message_index("TVC_LOOP") {
+            None => None,
+            Some(index) => {
+                protected(&db, index, "TVC_LOOP")?;
+                let mut signals = [0usize; 4];
+                for (slot, name) in signals.iter_mut().zip(LOOP_SIGNALS) {
+                    *slot = signal(&db.messages[index], "TVC_LOOP", name)?;
+                }
+                let every_cycles = every_cycles(&db.messages[index], period_s);
+                Some(LoopStatusMessage { index, signals, e2e: E2eSender::default(), every_cycles })
+            }
+        };
         Ok(BenchProtocol {
+            loop_status,
             sync_counter: signal(&db.messages[sync], "SYNC", "SyncCounter")?,
             cmd_pitch: signal(&db.messages[cmd], "TVC_CMD", "PitchCmd")?,
             cmd_yaw: signal(&db.messages[cmd], "TVC_CMD", "YawCmd")?,
@@ -223,15 +251,35 @@ impl BenchProtocol {
         (FrameKind::Command, Some(command))
     }
 
-    /// Queue this cycle's telemetry: EMA statuses when due, then TVC_STATE (always last).
+    /// Queue this cycle's telemetry: EMA statuses when due, the loop's health when due and
+    /// asked for (`loop_status`), then TVC_STATE (always last).
     pub fn telemetry(
         &mut self,
         cycle: u64,
         pitch_deg: f64,
         yaw_deg: f64,
         status: &[EmaStatus; 2],
+        loop_status: Option<&LoopStatus>,
         out: &mut impl FnMut(Frame),
     ) {
+        if let (Some(l), Some(health)) = (self.loop_status.as_mut(), loop_status) {
+            if cycle.is_multiple_of(l.every_cycles) {
+                let m = &self.db.messages[l.index];
+                let mut frame = m.new_frame();
+                let us = |ns: u64| (ns / 1000).min(0xFFFF);
+                let cause = match health.last_overrun_cause {
+                    None => 0,
+                    Some(OverrunCause::LateWakeup) => 1,
+                    Some(OverrunCause::Compute) => 2,
+                };
+                let raw = [health.overruns.min(0xFFFF), us(health.last_compute_ns), us(health.wake_latency_ns), cause];
+                for (j, value) in raw.into_iter().enumerate() {
+                    m.signals[l.signals[j]].encode_raw(frame.data_mut(), value);
+                }
+                l.e2e.seal(m, &mut frame);
+                out(frame);
+            }
+        }
         if cycle.is_multiple_of(self.status_every_cycles) {
             for (k, s) in status.iter().enumerate() {
                 let m = &self.db.messages[self.status[k]];

@@ -119,3 +119,41 @@ proptest! {
         prop_assert!(q.amax() < limit + 1.0, "{}", q);
     }
 }
+
+/// TVC_LOOP carries the loop status every 100 ms (DBC cycle time 100 at a 1 ms period),
+/// sealed like every telemetry frame, and only when asked (realtime clock): figures in µs,
+/// saturated at the 16-bit field, the cause as its DBC value table says.
+#[test]
+fn the_loop_status_goes_out_every_hundred_cycles_when_asked() {
+    use hil_core::OverrunCause;
+    let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
+    let m = db.message("TVC_LOOP").unwrap().clone();
+    let frames_of = |b: &mut TvcBench, cycle: u64, status: &LoopStatus| {
+        let mut tx = TxQueue::with_capacity(16);
+        b.write(cycle, status, &mut tx);
+        tx.frames().iter().filter(|f| f.id() == m.id).copied().collect::<Vec<Frame>>()
+    };
+    let status = LoopStatus {
+        overruns: 3,
+        last_overrun_cause: Some(OverrunCause::Compute),
+        last_compute_ns: 123_456,
+        wake_latency_ns: 90_000_000,
+    };
+    let mut b = bench();
+    assert!(frames_of(&mut b, 0, &status).is_empty(), "sent without being asked");
+    b.send_loop_status(true);
+    let mut receiver = can_protocol::E2eReceiver::new(1);
+    let mut sent = Vec::new();
+    for cycle in 0..250 {
+        for f in frames_of(&mut b, cycle, &status) {
+            receiver.check(&m, &f).expect("sealed with a fresh counter and a good CRC");
+            sent.push((cycle, f));
+        }
+    }
+    assert_eq!(sent.iter().map(|(c, _)| *c).collect::<Vec<_>>(), vec![0, 100, 200]);
+    let value = |name: &str| m.signal(name).unwrap().decode(sent[0].1.data());
+    assert_eq!(value("OverrunCount"), 3.0);
+    assert_eq!(value("ComputeTime"), 123.0);
+    assert_eq!(value("WakeLatency"), 65535.0);
+    assert_eq!(value("LastOverrunCause"), 2.0);
+}
