@@ -215,6 +215,8 @@ pub struct PmsmDq {
     core_current_dq_a: [f64; 2],
     /// Rotor angle the currents were last expressed at (for the phase-current feedback).
     theta_e_rad: f64,
+    /// Terminal phase currents at the end of the last step (computed once per step).
+    phase_currents_a: [f64; 3],
     losses: Option<PmsmLosses>,
 }
 
@@ -232,6 +234,7 @@ impl PmsmDq {
             iq_a: 0.0,
             core_current_dq_a: [0.0; 2],
             theta_e_rad: 0.0,
+            phase_currents_a: [0.0; 3],
             losses: if p.level >= 3 {
                 p.losses.as_ref().map(|l| PmsmLosses::new(l, p.pole_pairs.unwrap_or(1)))
             } else {
@@ -308,7 +311,8 @@ impl Motor for PmsmDq {
             out.electrical_power_w += if v_sq > 0.0 { core_loss } else { 0.0 };
             out.iron_friction_magnet_loss_w = (friction + magnet) * speed + if v_sq > 0.0 { core_loss } else { 0.0 };
         }
-        out.phase_currents_a = self.phase_currents();
+        self.phase_currents_a = self.phase_currents();
+        out.phase_currents_a = self.phase_currents_a;
         out
     }
 
@@ -318,7 +322,7 @@ impl Motor for PmsmDq {
 
     fn feedback(&self, shaft: ShaftState) -> MotorFeedback {
         MotorFeedback {
-            phase_currents_a: self.phase_currents(),
+            phase_currents_a: self.phase_currents_a,
             rotor_angle_rad: shaft.angle_rad,
             rotor_speed_rad_s: shaft.speed_rad_s,
         }

@@ -66,23 +66,39 @@ impl ActuatorGeometry {
 
 /// Rotation of the nozzle, `Ry(pitch)·Rz(yaw)`.
 pub fn rotation(q: Vector2<f64>) -> Matrix3<f64> {
-    let (sp, cp) = q[0].sin_cos();
-    let (sy, cy) = q[1].sin_cos();
-    let ry = Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp);
-    let rz = Matrix3::new(cy, -sy, 0.0, sy, cy, 0.0, 0.0, 0.0, 1.0);
-    ry * rz
+    Pose::new(q, Vector2::zeros()).r
 }
 
 /// `Jω(q)`: body angular velocity per coordinate rate.
 fn angular_jacobian(q: Vector2<f64>) -> Matrix3x2<f64> {
-    let (sy, cy) = q[1].sin_cos();
-    Matrix3x2::new(sy, 0.0, cy, 0.0, 0.0, 1.0)
+    Pose::new(q, Vector2::zeros()).jw
 }
 
-/// `J̇ω(q, q̇)·q̇`.
-fn angular_jacobian_dot_qdot(q: Vector2<f64>, qd: Vector2<f64>) -> Vector3<f64> {
-    let (sy, cy) = q[1].sin_cos();
-    Vector3::new(cy, -sy, 0.0) * (qd[1] * qd[0])
+/// The gimbal's orientation terms at one configuration and rate: computed once per
+/// substep and shared by both actuators and the mass-matrix solve (recomputing their sines
+/// and cosines at each use was most of the stand's step time).
+#[derive(Clone, Copy, Debug)]
+struct Pose {
+    /// `R(q)`.
+    r: Matrix3<f64>,
+    /// `Jω(q)`.
+    jw: Matrix3x2<f64>,
+    /// `J̇ω(q, q̇)·q̇`.
+    jdot_qdot: Vector3<f64>,
+}
+
+impl Pose {
+    fn new(q: Vector2<f64>, qd: Vector2<f64>) -> Self {
+        let (sp, cp) = q[0].sin_cos();
+        let (sy, cy) = q[1].sin_cos();
+        // Ry(pitch)·Rz(yaw), multiplied out.
+        let r = Matrix3::new(cp * cy, -cp * sy, sp, sy, cy, 0.0, -sp * cy, sp * sy, cp);
+        Pose {
+            r,
+            jw: Matrix3x2::new(sy, 0.0, cy, 0.0, 0.0, 1.0),
+            jdot_qdot: Vector3::new(cy, -sy, 0.0) * (qd[1] * qd[0]),
+        }
+    }
 }
 
 /// Kinematics of one actuator at a configuration.
@@ -99,8 +115,11 @@ struct StrokeKinematics {
 }
 
 fn stroke_kinematics(g: &ActuatorGeometry, q: Vector2<f64>, qd: Vector2<f64>) -> StrokeKinematics {
-    let r = rotation(q);
-    let jw = angular_jacobian(q);
+    stroke_kinematics_at(g, &Pose::new(q, qd), qd)
+}
+
+fn stroke_kinematics_at(g: &ActuatorGeometry, pose: &Pose, qd: Vector2<f64>) -> StrokeKinematics {
+    let (r, jw) = (pose.r, pose.jw);
     let p = r * g.nozzle_attach_m; // attach point on the nozzle, stand axes
     let d = p - g.structure_attach_m;
     let length = d.norm();
@@ -111,7 +130,7 @@ fn stroke_kinematics(g: &ActuatorGeometry, q: Vector2<f64>, qd: Vector2<f64>) ->
     let omega_s = r * (jw * qd);
     let p_dot = omega_s.cross(&p);
     let rate = u.dot(&p_dot);
-    let alpha_vel_s = r * angular_jacobian_dot_qdot(q, qd);
+    let alpha_vel_s = r * pose.jdot_qdot;
     let p_ddot_vel = alpha_vel_s.cross(&p) + omega_s.cross(&p_dot);
     let velocity_term = u.dot(&p_ddot_vel) + (p_dot.norm_squared() - rate * rate) / length;
     StrokeKinematics { stroke_m: length - g.neutral_length_m, rate_m_s: rate, jacobian, velocity_term }
@@ -161,6 +180,8 @@ pub struct TestStand {
     load_mass_kg: [f64; 2],
     q: Vector2<f64>,
     qd: Vector2<f64>,
+    /// Orientation terms of `(q, qd)`.
+    pose: Pose,
     kin: [StrokeKinematics; 2],
 }
 
@@ -212,6 +233,7 @@ impl TestStand {
             load_mass_kg,
             q: zero,
             qd: zero,
+            pose: Pose::new(zero, zero),
             kin: neutral,
         };
         stand.reset();
@@ -281,8 +303,9 @@ impl TestStand {
     }
 
     fn update_kinematics(&mut self) {
+        self.pose = Pose::new(self.q, self.qd);
         for k in 0..2 {
-            self.kin[k] = stroke_kinematics(&self.geometry[k], self.q, self.qd);
+            self.kin[k] = stroke_kinematics_at(&self.geometry[k], &self.pose, self.qd);
         }
     }
 
@@ -313,11 +336,11 @@ impl TestStand {
 
     /// The multibody step for given actuator ports; returns the stroke accelerations.
     fn integrate(&mut self, ports: &[LoadPort; 2], dt: f64) -> [f64; 2] {
-        let jw = angular_jacobian(self.q);
-        let r = rotation(self.q);
+        // Pose of the current (q, q̇): update_kinematics ran after they last changed.
+        let Pose { r, jw, jdot_qdot } = self.pose;
         let w = jw * self.qd;
         let gravity_torque = self.com_body_m.cross(&(r.transpose() * (self.gravity_m_s2 * self.mass_kg)));
-        let gyro = self.inertia * angular_jacobian_dot_qdot(self.q, self.qd) + w.cross(&(self.inertia * w));
+        let gyro = self.inertia * jdot_qdot + w.cross(&(self.inertia * w));
         let mut mass = jw.transpose() * self.inertia * jw;
         let stops = Vector2::new(
             hard_stop_torque(&self.hard_stop, self.q[0], self.qd[0]),
@@ -354,6 +377,17 @@ mod tests {
 
     fn grid() -> impl Iterator<Item = Vector2<f64>> {
         (-6..=6).flat_map(|p| (-6..=6).map(move |y| Vector2::new(f64::from(p).to_radians(), f64::from(y).to_radians())))
+    }
+
+    /// The multiplied-out rotation is nalgebra's `Ry(pitch)·Rz(yaw)` from axis angles.
+    #[test]
+    fn the_pose_rotation_is_pitch_about_y_then_yaw_about_z() {
+        use nalgebra::{Rotation3, Vector3 as V3};
+        for q in grid() {
+            let expected =
+                Rotation3::from_axis_angle(&V3::y_axis(), q[0]) * Rotation3::from_axis_angle(&V3::z_axis(), q[1]);
+            assert!((rotation(q) - expected.matrix()).abs().max() < 1e-15, "{q:?}");
+        }
     }
 
     #[test]
