@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test command of tvc-hil. On a Debian 12 machine, as root or with sudo:
-#   ./test.sh              install what is missing, build, run the Rust tests, then the Python
-#                          vcan tests (directly where the kernel has vcan, else in a virtme-ng VM)
+#   ./test.sh              install what is missing, build, run the Rust tests, the host Python
+#                          tests (the report in headless Chromium), then the Python vcan tests
+#                          (directly where the kernel has vcan, else in a virtme-ng VM)
 #   ./test.sh --host-only  only the Rust build and tests (no packages, no VM): quick local loop
 # Extra arguments after -- go to pytest (e.g. ./test.sh -- -k step_response).
 # Logs of the installs: target/test-logs/. Environment knobs: TVC_PYTHON (interpreter for
@@ -142,6 +143,14 @@ wv_args=(--rwdir "$repo/target" --timeout "${TVC_VCAN_TIMEOUT:-1500}")
 for d in "$repo/.venv" "$base_prefix" "$repo/target/release"; do
     if [[ -d $d && $d != / && $d != /usr ]]; then wv_args+=(--ro-cache "$d"); fi
 done
+
+# Host tests: the run report rendered in headless Chromium (no vcan needed); rt-tests gives
+# `tvc-hil latency` its cyclictest.
+apt_ensure chromium rt-tests
+step "host tests: pytest tests/host (report in headless Chromium)"
+TVC_REQUIRE_CHROMIUM=1 TVC_HIL_BIN="$bin" "$repo/.venv/bin/python" -m pytest -p no:cacheprovider -v -rfEs \
+    --junitxml="$repo/target/test-logs/pytest-host-junit.xml" tests/host ||
+    die "host tests failed"
 
 step "vcan tests ($mode): pytest tests/ with TVC_HIL_BIN=$bin"
 rc=0

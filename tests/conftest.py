@@ -27,6 +27,9 @@ from tvc_peer.bench import run_stepped
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
+# tests/host/ runs on the host (no vcan): `python -m pytest tests/host`, with its own pytest.ini.
+collect_ignore = ["host"]
+
 
 @pytest.fixture(scope="session")
 def repo_root() -> Path:

@@ -40,6 +40,19 @@ pub enum Command {
     /// Run the bench loop. With no options: the embedded CALLISTO-class default on the
     /// loopback bus, flown by the built-in flight-computer stand-in, in real time.
     Run(RunArgs),
+    /// Measure the loop's own wake-up latency with no model work, then cyclictest with the
+    /// same period, priority, duration and CPU, and set the two side by side.
+    Latency(crate::latency::LatencyArgs),
+    /// Write report.html (self-contained, plots inline) and report.json for a run directory.
+    Report(ReportArgs),
+}
+
+/// Options of `tvc-hil report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A directory written by `tvc-hil run --out` or `tvc-hil latency --out`.
+    #[arg(value_name = "RUN_DIR")]
+    pub run_dir: PathBuf,
 }
 
 /// Options of `tvc-hil run`.
@@ -112,12 +125,21 @@ pub enum AppError {
     /// Writing outputs failed.
     #[error("{0}")]
     Output(String),
+    /// The report could not be made.
+    #[error(transparent)]
+    Report(#[from] crate::report::ReportError),
 }
 
 /// Run the command line; returns the process exit code.
 pub fn main(cli: Cli) -> Result<ExitCode, AppError> {
     match cli.command {
         Command::Run(args) => run(args),
+        Command::Latency(args) => crate::latency::run(args),
+        Command::Report(args) => {
+            let out = write_report(&args.run_dir)?;
+            println!("report: {} and {}", out.html.display(), out.json.display());
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 
@@ -306,15 +328,33 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
     print_summary(&plan, &outcome);
     if let Some(dir) = &args.out {
         write_summary_json(dir, &plan, &outcome)?;
-        let histograms =
-            serde_json::to_string(&outcome.report.histograms).map_err(|e| AppError::Output(e.to_string()))?;
-        write_file(&dir.join("histograms.json"), &(histograms + "\n"))?;
+        write_json(&dir.join("histograms.json"), &outcome.report.histograms)?;
     }
     Ok(if stopped_early || halted { ExitCode::from(3) } else { ExitCode::SUCCESS })
 }
 
 fn write_file(path: &Path, text: &str) -> Result<(), AppError> {
     std::fs::write(path, text).map_err(|e| AppError::Output(format!("cannot write {}: {e}", path.display())))
+}
+
+/// Write a value as pretty JSON.
+pub(crate) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), AppError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| AppError::Output(e.to_string()))?;
+    write_file(path, &(text + "\n"))
+}
+
+/// Make a run directory's report.
+pub(crate) fn write_report(dir: &Path) -> Result<crate::report::ReportOutput, AppError> {
+    Ok(crate::report::write_report(dir)?)
+}
+
+/// The `timing` record of `summary.json`.
+pub(crate) fn timing_json(r: &RunReport) -> Result<serde_json::Value, AppError> {
+    let mut timing = serde_json::to_value(r.timing).map_err(|e| AppError::Output(e.to_string()))?;
+    timing["overrun_policy"] = json!(r.overrun_policy);
+    timing["last_overrun_cause"] = json!(r.last_overrun_cause);
+    timing["inter_arrival_ns"] = r.inter_arrival_ns.iter().map(|(name, p)| (name.clone(), json!(p))).collect();
+    Ok(timing)
 }
 
 fn is_terminal(fd: libc::c_int) -> bool {
@@ -511,10 +551,7 @@ fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
 
 fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Result<(), AppError> {
     let RunOutcome { report: r, rt, tracking: t, rx, tx_clamped, standin } = outcome;
-    let mut timing = serde_json::to_value(r.timing).map_err(|e| AppError::Output(e.to_string()))?;
-    timing["overrun_policy"] = json!(r.overrun_policy);
-    timing["last_overrun_cause"] = json!(r.last_overrun_cause);
-    timing["inter_arrival_ns"] = r.inter_arrival_ns.iter().map(|(name, p)| (name.clone(), json!(p))).collect();
+    let timing = timing_json(r)?;
     let summary = json!({
         "cycles": r.cycles,
         "clock": clock_name(plan.clock),
@@ -543,11 +580,10 @@ fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Resul
         },
         "timing": timing,
         "rt": rt,
+        "machine": crate::machine::MachineFacts::read(),
         "log": { "dropped": r.log_dropped },
         "tracking": t,
         "standin": standin,
     });
-    let path = dir.join("summary.json");
-    let text = serde_json::to_string_pretty(&summary).map_err(|e| AppError::Output(e.to_string()))?;
-    std::fs::write(&path, text + "\n").map_err(|e| AppError::Output(format!("cannot write {}: {e}", path.display())))
+    write_json(&dir.join("summary.json"), &summary)
 }

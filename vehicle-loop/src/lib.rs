@@ -7,6 +7,10 @@
 pub mod app;
 pub mod bench;
 pub mod config;
+pub mod latency;
+pub mod cyclictest;
+pub mod machine;
 pub mod protocol;
+pub mod report;
 pub mod stand;
 pub mod standin;

@@ -217,3 +217,53 @@ fn a_batch_run_shows_progress() {
     let line = err.lines().find(|l| l.starts_with("progress: ")).expect(&err);
     assert!(line.contains(" of 3000 (") && line.contains("x real time"), "{line}");
 }
+
+/// `tvc-hil latency` measures the idle loop and cyclictest in turns and writes a run
+/// directory that `tvc-hil report` turns into a report with the comparison: counts follow
+/// from the duration and period asked for (1 s of 1 ms wake-ups each, in two rounds).
+#[test]
+fn latency_measures_the_loop_beside_cyclictest_and_reports_it() {
+    let dir = std::env::temp_dir().join(format!("tvc-hil-latency-{}", std::process::id()));
+    let (code, out, err) = run(&["latency", "--duration", "2", "--rounds", "2", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("latency: loop ") && out.contains("over 2000 wake-ups"), "{out}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["kind"], "latency");
+    assert_eq!(summary["timing"]["wake_latency_ns"]["count"], 2000);
+    assert!(summary["machine"]["kernel_release"].is_string(), "{summary}");
+    let cyclictest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("cyclictest.json")).unwrap()).unwrap();
+    let installed = std::process::Command::new("sh").args(["-c", "command -v cyclictest"]).output().unwrap();
+    if installed.status.success() {
+        assert_eq!(cyclictest["available"], true, "{cyclictest}");
+        let samples = cyclictest["latency_us"]["count"].as_u64().unwrap();
+        // cyclictest's own loop: about one wake-up per period for -D seconds, per round.
+        assert!((1900..=2000).contains(&samples), "{samples} cyclictest samples");
+        assert!(out.contains("p99 ratio loop/cyclictest = "), "{out}");
+    } else {
+        assert_eq!(cyclictest["available"], false);
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    if installed.status.success() {
+        assert!(report["comparison"]["p99_ratio"].as_f64().unwrap() > 0.0, "{report}");
+    }
+    assert!(std::fs::read_to_string(dir.join("report.html")).unwrap().contains("<svg"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A directory that is not a run directory is refused with the file and the reason.
+#[test]
+fn report_refuses_what_is_not_a_run_directory() {
+    let dir = std::env::temp_dir().join(format!("tvc-hil-notrun-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (code, _, err) = run(&["report", dir.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("summary.json"), "{err}");
+    std::fs::write(dir.join("summary.json"), "{ not json").unwrap();
+    let (code, _, err) = run(&["report", dir.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("summary.json"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
