@@ -6,16 +6,25 @@ const SQRT3_2: f64 = 0.866_025_403_784_438_6;
 
 /// Phase quantities (a, b, c) to the rotor frame at electrical angle `theta_e`.
 pub fn abc_to_dq(abc: [f64; 3], theta_e: f64) -> [f64; 2] {
+    abc_to_dq_at(abc, theta_e.sin_cos())
+}
+
+/// [`abc_to_dq`] with `(sin θ_e, cos θ_e)` already computed (a model that turns several
+/// quantities at one angle pays for the trigonometry once).
+pub fn abc_to_dq_at(abc: [f64; 3], (s, c): (f64, f64)) -> [f64; 2] {
     // Clarke (2/3 scaling), then Park.
     let alpha = (2.0 * abc[0] - abc[1] - abc[2]) / 3.0;
     let beta = (abc[1] - abc[2]) / (2.0 * SQRT3_2);
-    let (s, c) = theta_e.sin_cos();
     [alpha * c + beta * s, -alpha * s + beta * c]
 }
 
 /// Rotor-frame quantities at electrical angle `theta_e` to phase quantities.
 pub fn dq_to_abc(dq: [f64; 2], theta_e: f64) -> [f64; 3] {
-    let (s, c) = theta_e.sin_cos();
+    dq_to_abc_at(dq, theta_e.sin_cos())
+}
+
+/// [`dq_to_abc`] with `(sin θ_e, cos θ_e)` already computed.
+pub fn dq_to_abc_at(dq: [f64; 2], (s, c): (f64, f64)) -> [f64; 3] {
     let alpha = dq[0] * c - dq[1] * s;
     let beta = dq[0] * s + dq[1] * c;
     [alpha, -0.5 * alpha + SQRT3_2 * beta, -0.5 * alpha - SQRT3_2 * beta]

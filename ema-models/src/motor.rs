@@ -20,7 +20,7 @@
 //!   conservative torque with potential `Σ T_k/(k·N_L)·cos(k·N_L·θ + φ_k)`. The braking
 //!   torques are linear below 0.1% of their reference speeds, so they never chatter at rest.
 
-use crate::dq::{abc_to_dq, dq_to_abc};
+use crate::dq::{abc_to_dq_at, dq_to_abc_at};
 use crate::params::{MotorLossParams, MotorParams};
 use crate::pde::DriveOutput;
 
@@ -213,8 +213,6 @@ pub struct PmsmDq {
     iq_a: f64,
     /// Core-loss current (dq) drawn with the winding current, A.
     core_current_dq_a: [f64; 2],
-    /// Rotor angle the currents were last expressed at (for the phase-current feedback).
-    theta_e_rad: f64,
     /// Terminal phase currents at the end of the last step (computed once per step).
     phase_currents_a: [f64; 3],
     losses: Option<PmsmLosses>,
@@ -233,7 +231,6 @@ impl PmsmDq {
             id_a: 0.0,
             iq_a: 0.0,
             core_current_dq_a: [0.0; 2],
-            theta_e_rad: 0.0,
             phase_currents_a: [0.0; 3],
             losses: if p.level >= 3 {
                 p.losses.as_ref().map(|l| PmsmLosses::new(l, p.pole_pairs.unwrap_or(1)))
@@ -253,11 +250,6 @@ impl PmsmDq {
         [self.id_a, self.iq_a]
     }
 
-    /// Phase currents at the terminals: winding plus core-loss current.
-    fn phase_currents(&self) -> [f64; 3] {
-        dq_to_abc([self.id_a + self.core_current_dq_a[0], self.iq_a + self.core_current_dq_a[1]], self.theta_e_rad)
-    }
-
     /// Torque for dq currents: `1.5·p·(ψ_m·i_q + (L_d − L_q)·i_d·i_q)`.
     pub fn torque_for(&self, id_a: f64, iq_a: f64) -> f64 {
         1.5 * self.pole_pairs * (self.flux_wb * iq_a + (self.ld_h - self.lq_h) * id_a * iq_a)
@@ -266,10 +258,10 @@ impl PmsmDq {
 
 impl Motor for PmsmDq {
     fn step(&mut self, feed: DriveOutput, shaft: ShaftState, dt: f64) -> MotorOutput {
-        let theta_e = self.pole_pairs * shaft.angle_rad;
+        let sin_cos = (self.pole_pairs * shaft.angle_rad).sin_cos();
         let w_e = self.pole_pairs * shaft.speed_rad_s;
         let v = match feed {
-            DriveOutput::PhaseVoltages { volts } => abc_to_dq(volts, theta_e),
+            DriveOutput::PhaseVoltages { volts } => abc_to_dq_at(volts, sin_cos),
             DriveOutput::Torque { .. } => [0.0, 0.0],
         };
         // Trapezoidal: v = R·ī + L·Δi/dt + ω_e-terms(ī), with ī = (i₀ + i₁)/2.
@@ -284,7 +276,6 @@ impl Motor for PmsmDq {
         let det = a11 * a22 - a12 * a21;
         self.id_a = (b1 * a22 - a12 * b2) / det;
         self.iq_a = (a11 * b2 - a21 * b1) / det;
-        self.theta_e_rad = theta_e;
         let (id, iq) = (0.5 * (id0 + self.id_a), 0.5 * (iq0 + self.iq_a));
         let electromagnetic = self.torque_for(id, iq);
         let mut out = MotorOutput {
@@ -311,7 +302,9 @@ impl Motor for PmsmDq {
             out.electrical_power_w += if v_sq > 0.0 { core_loss } else { 0.0 };
             out.iron_friction_magnet_loss_w = (friction + magnet) * speed + if v_sq > 0.0 { core_loss } else { 0.0 };
         }
-        self.phase_currents_a = self.phase_currents();
+        // At the terminals: winding plus core-loss current, at the step's rotor angle.
+        let terminal = [self.id_a + self.core_current_dq_a[0], self.iq_a + self.core_current_dq_a[1]];
+        self.phase_currents_a = dq_to_abc_at(terminal, sin_cos);
         out.phase_currents_a = self.phase_currents_a;
         out
     }
@@ -385,6 +378,7 @@ impl Motor for MotorModel {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::dq::dq_to_abc;
 
     pub(crate) fn salient() -> MotorParams {
         MotorParams {

@@ -5,7 +5,7 @@
 //! accurate. Level 3 is field-oriented dq current control on an ideal voltage source;
 //! level 4 (in [`crate::pwm`]) switches a two-level inverter by PWM.
 
-use crate::dq::{abc_to_dq, dq_to_abc, linear_voltage_limit};
+use crate::dq::{abc_to_dq_at, dq_to_abc_at, linear_voltage_limit};
 use crate::motor::MotorFeedback;
 use crate::params::{MotorParams, PdeParams};
 use crate::pwm::PwmInverterDrive;
@@ -143,9 +143,20 @@ impl FieldOrientedDrive {
     /// One control update of length `dt` (s): the dq voltage to apply, already limited to
     /// the inverter's linear range.
     pub fn voltage_dq(&mut self, torque_demand_n_m: f64, feedback: MotorFeedback, dt: f64) -> [f64; 2] {
-        let theta_e = self.pole_pairs * feedback.rotor_angle_rad;
+        let sin_cos = (self.pole_pairs * feedback.rotor_angle_rad).sin_cos();
+        self.voltage_dq_at(torque_demand_n_m, feedback, sin_cos, dt)
+    }
+
+    /// [`FieldOrientedDrive::voltage_dq`] with the sensed rotor angle's `(sin θ_e, cos θ_e)`.
+    fn voltage_dq_at(
+        &mut self,
+        torque_demand_n_m: f64,
+        feedback: MotorFeedback,
+        sin_cos: (f64, f64),
+        dt: f64,
+    ) -> [f64; 2] {
         let w_e = self.pole_pairs * feedback.rotor_speed_rad_s;
-        let i = abc_to_dq(feedback.phase_currents_a, theta_e);
+        let i = abc_to_dq_at(feedback.phase_currents_a, sin_cos);
         let reference = self.current_reference_dq(torque_demand_n_m);
         let error = [reference[0] - i[0], reference[1] - i[1]];
         let feedforward = [-w_e * self.lq_h * i[1], w_e * (self.ld_h * i[0] + self.flux_wb)];
@@ -176,8 +187,9 @@ impl FieldOrientedDrive {
 
 impl PowerDrive for FieldOrientedDrive {
     fn step(&mut self, torque_demand_n_m: f64, feedback: MotorFeedback, dt: f64) -> DriveOutput {
-        let v = self.voltage_dq(torque_demand_n_m, feedback, dt);
-        DriveOutput::PhaseVoltages { volts: dq_to_abc(v, self.pole_pairs * feedback.rotor_angle_rad) }
+        let sin_cos = (self.pole_pairs * feedback.rotor_angle_rad).sin_cos();
+        let v = self.voltage_dq_at(torque_demand_n_m, feedback, sin_cos, dt);
+        DriveOutput::PhaseVoltages { volts: dq_to_abc_at(v, sin_cos) }
     }
 }
 
@@ -232,6 +244,7 @@ impl PowerDrive for PdeModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dq::abc_to_dq;
 
     fn torque(out: DriveOutput) -> f64 {
         match out {
