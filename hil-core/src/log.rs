@@ -114,7 +114,8 @@ impl LogWriter {
                         written += 1;
                     }
                     Err(_) if consumer.is_abandoned() => break,
-                    Err(_) => std::thread::sleep(Duration::from_millis(1)),
+                    // Woken rarely: every wake-up of this thread is noise for the loop's core.
+                    Err(_) => std::thread::sleep(Duration::from_millis(20)),
                 }
             }
             files.flush()?;

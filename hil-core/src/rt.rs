@@ -1,7 +1,8 @@
 //! Real-time setup of the loop thread: SCHED_FIFO at a configured priority (the
-//! `thread-priority` crate), pinned to a CPU, memory locked (`mlockall`) and the stack
-//! prefaulted, so the cycle never waits for the scheduler's fairness, a page fault or a
-//! migration. Each step is best effort: what the process may not do (no CAP_SYS_NICE,
+//! `thread-priority` crate), pinned to a CPU, memory locked (`mlockall`), the stack
+//! prefaulted, and a zero-latency PM QoS request (`/dev/cpu_dma_latency`, as cyclictest
+//! makes) so that idle CPUs stay in shallow idle states, so the cycle never waits for the
+//! scheduler's fairness, a page fault, a migration or a deep C-state exit. Each step is best effort: what the process may not do (no CAP_SYS_NICE,
 //! RLIMIT_MEMLOCK too low, a CPU that does not exist) becomes a warning in the status,
 //! and the loop runs on at whatever it obtained. Call [`apply`] on the loop thread itself.
 
@@ -26,12 +27,26 @@ pub struct RtRequest {
     pub busy_wait_us: u64,
     /// Bytes of stack touched before the loop so that it never page-faults on it.
     pub prefault_stack_bytes: usize,
+    /// Hold a zero CPU wake-up latency request (`/dev/cpu_dma_latency`) while the guard lives.
+    pub zero_cpu_wakeup_latency: bool,
 }
 
 impl RtRequest {
     /// No real-time treatment at all (tests, the stepped clock).
-    pub const NONE: RtRequest =
-        RtRequest { priority: None, cpu: None, lock_memory: false, busy_wait_us: 0, prefault_stack_bytes: 0 };
+    pub const NONE: RtRequest = RtRequest {
+        priority: None,
+        cpu: None,
+        lock_memory: false,
+        busy_wait_us: 0,
+        prefault_stack_bytes: 0,
+        zero_cpu_wakeup_latency: false,
+    };
+}
+
+/// What must live as long as the loop: the open PM QoS request (closing it withdraws it).
+#[derive(Debug)]
+pub struct RtGuard {
+    _pm_qos: Option<std::fs::File>,
 }
 
 /// What the thread obtained.
@@ -47,6 +62,8 @@ pub struct RtObtained {
     pub memory_locked: bool,
     /// Stack bytes prefaulted.
     pub stack_prefaulted_bytes: usize,
+    /// A zero CPU wake-up latency is requested (PM QoS) for the run.
+    pub zero_cpu_wakeup_latency: bool,
 }
 
 /// What was asked, what was obtained, and why anything asked was not.
@@ -63,9 +80,11 @@ pub struct RtStatus {
 /// Most stack prefaulted, to keep a typo from overflowing the thread's stack.
 pub const MAX_PREFAULT_STACK_BYTES: usize = 4 << 20;
 
-/// Apply `request` to the calling thread. Never fails: see [`RtStatus::warnings`].
-pub fn apply(request: &RtRequest) -> RtStatus {
+/// Apply `request` to the calling thread; keep the guard until the loop ends. Never fails:
+/// see [`RtStatus::warnings`].
+pub fn apply(request: &RtRequest) -> (RtStatus, RtGuard) {
     let mut warnings = Vec::new();
+    let pm_qos = if request.zero_cpu_wakeup_latency { request_zero_wakeup_latency(&mut warnings) } else { None };
     let memory_locked = request.lock_memory && lock_memory(&mut warnings);
     let cpu = request.cpu.and_then(|cpu| pin_to(cpu, &mut warnings).then_some(cpu));
     if let Some(priority) = request.priority {
@@ -76,10 +95,29 @@ pub fn apply(request: &RtRequest) -> RtStatus {
         prefault_stack(stack_prefaulted_bytes);
     }
     let (policy, priority) = current_policy();
-    RtStatus {
+    let zero_cpu_wakeup_latency = pm_qos.is_some();
+    let status = RtStatus {
         requested: *request,
-        obtained: RtObtained { policy, priority, cpu, memory_locked, stack_prefaulted_bytes },
+        obtained: RtObtained { policy, priority, cpu, memory_locked, stack_prefaulted_bytes, zero_cpu_wakeup_latency },
         warnings,
+    };
+    (status, RtGuard { _pm_qos: pm_qos })
+}
+
+/// Ask PM QoS for a zero CPU wake-up latency: write a binary 0 to /dev/cpu_dma_latency and
+/// keep it open (the kernel honours the request while the file is open).
+fn request_zero_wakeup_latency(warnings: &mut Vec<String>) -> Option<std::fs::File> {
+    use std::io::Write;
+    let opened = std::fs::OpenOptions::new().write(true).open("/dev/cpu_dma_latency");
+    match opened.and_then(|mut f| f.write_all(&0i32.to_ne_bytes()).map(|()| f)) {
+        Ok(f) => Some(f),
+        Err(e) => {
+            warnings.push(format!(
+                "cannot request zero CPU wake-up latency through /dev/cpu_dma_latency ({e}): idle CPUs may \
+                 sleep deeply and wake late; run as root"
+            ));
+            None
+        }
     }
 }
 
@@ -191,7 +229,7 @@ mod tests {
     #[test]
     fn an_empty_request_changes_nothing() {
         let before = current_policy();
-        let status = std::thread::spawn(|| apply(&RtRequest::NONE)).join().unwrap();
+        let status = std::thread::spawn(|| apply(&RtRequest::NONE).0).join().unwrap();
         assert!(status.warnings.is_empty(), "{:?}", status.warnings);
         assert_eq!(status.obtained.cpu, None);
         assert!(!status.obtained.memory_locked);
@@ -203,7 +241,7 @@ mod tests {
     #[test]
     fn impossible_requests_become_warnings() {
         let request = RtRequest { priority: Some(0), cpu: Some(100_000), ..RtRequest::NONE };
-        let status = std::thread::spawn(move || apply(&request)).join().unwrap();
+        let status = std::thread::spawn(move || apply(&request).0).join().unwrap();
         assert_eq!(status.warnings.len(), 2, "{:?}", status.warnings);
         assert!(status.warnings.iter().any(|w| w.contains("priority 0 is out of range")));
         assert!(status.warnings.iter().any(|w| w.contains("cpu 100000")));
@@ -212,12 +250,20 @@ mod tests {
     }
 
     /// Whatever the privileges: either the thread is SCHED_FIFO at the asked priority, or a
-    /// warning says why not. Pinning to CPU 0 (always present) works or warns likewise.
+    /// warning says why not. Pinning to CPU 0 (always present) and the PM QoS request work
+    /// or warn likewise.
     #[test]
     fn fifo_and_pinning_are_obtained_or_explained() {
-        let request =
-            RtRequest { priority: Some(10), cpu: Some(0), prefault_stack_bytes: 256 * 1024, ..RtRequest::NONE };
-        let status = std::thread::spawn(move || apply(&request)).join().unwrap();
+        let request = RtRequest {
+            priority: Some(10),
+            cpu: Some(0),
+            prefault_stack_bytes: 256 * 1024,
+            zero_cpu_wakeup_latency: true,
+            ..RtRequest::NONE
+        };
+        let status = std::thread::spawn(move || apply(&request).0).join().unwrap();
+        let pm_qos = status.obtained.zero_cpu_wakeup_latency;
+        assert!(pm_qos || status.warnings.iter().any(|w| w.contains("cpu_dma_latency")), "{status:?}");
         let fifo = status.obtained.policy == "SCHED_FIFO" && status.obtained.priority == 10;
         assert!(fifo || status.warnings.iter().any(|w| w.contains("SCHED_FIFO")), "{status:?}");
         assert!(status.obtained.cpu == Some(0) || status.warnings.iter().any(|w| w.contains("pin")), "{status:?}");

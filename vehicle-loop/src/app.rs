@@ -92,6 +92,10 @@ pub struct RunArgs {
     /// Show progress on stderr once a second (default: when stderr is a terminal).
     #[arg(long)]
     pub progress: bool,
+    /// Realtime clock, with --out: after the run, run cyclictest (rt-tests) with the same
+    /// period, priority, CPU and duration, write cyclictest.json and the report beside it.
+    #[arg(long)]
+    pub compare_cyclictest: bool,
 }
 
 /// Why a run could not start or finish.
@@ -175,6 +179,9 @@ struct RunPlan {
 }
 
 fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
+    if args.compare_cyclictest && args.out.is_none() {
+        return Err(AppError::Usage("--compare-cyclictest needs --out DIR (it writes cyclictest.json there)".into()));
+    }
     let (config, config_text) = match &args.config {
         Some(path) => {
             let config = BenchConfig::from_file(path)?;
@@ -207,6 +214,9 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
             (db, name)
         }
     };
+    if args.compare_cyclictest && args.clock.unwrap_or(config.loop_.clock) != ClockKind::Realtime {
+        return Err(AppError::Usage("--compare-cyclictest needs the realtime clock (--clock realtime)".into()));
+    }
     let rt = &config.realtime;
     let priority = args.priority.unwrap_or(rt.priority);
     let rt_request = RtRequest {
@@ -215,6 +225,7 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
         lock_memory: rt.lock_memory,
         busy_wait_us: rt.busy_wait_us,
         prefault_stack_bytes: rt.prefault_stack_kib * 1024,
+        zero_cpu_wakeup_latency: rt.zero_cpu_wakeup_latency,
     };
     Ok(RunPlan {
         iface: args.bus.clone().unwrap_or_else(|| config.bus.interface.clone()),
@@ -329,8 +340,37 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
     if let Some(dir) = &args.out {
         write_summary_json(dir, &plan, &outcome)?;
         write_json(&dir.join("histograms.json"), &outcome.report.histograms)?;
+        if args.compare_cyclictest {
+            compare_with_cyclictest(dir, &plan, &outcome)?;
+        }
     }
     Ok(if stopped_early || halted { ExitCode::from(3) } else { ExitCode::SUCCESS })
+}
+
+/// The operating system's floor for this run: cyclictest with the run's period, priority,
+/// CPU and (model) duration, right after it, then the report that sets them side by side.
+fn compare_with_cyclictest(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Result<(), AppError> {
+    let period_us = (plan.config.loop_.period_s * 1e6).round() as u64;
+    let duration_s = ((outcome.report.cycles as f64 * plan.config.loop_.period_s).round() as u64).max(1);
+    let params =
+        crate::cyclictest::CyclictestParams::new(period_us, plan.rt_request.priority, duration_s, plan.rt_request.cpu);
+    println!("cyclictest: {} ...", params.command_line());
+    let result = crate::cyclictest::run(&params);
+    match &result.latency_us {
+        Some(c) => println!(
+            "cyclictest: min/avg/p99/max = {}/{:.1}/{}/{} us; loop p99 {} us",
+            c.min,
+            c.avg,
+            c.p99,
+            c.max,
+            us(outcome.report.timing.wake_latency_ns.p99 as f64)
+        ),
+        None => println!("cyclictest: not available: {}", result.error.as_deref().unwrap_or("unknown reason")),
+    }
+    crate::cyclictest::write_json(dir, &result).map_err(|e| AppError::Output(e.to_string()))?;
+    let report = write_report(dir)?;
+    println!("report: {}", report.html.display());
+    Ok(())
 }
 
 fn write_file(path: &Path, text: &str) -> Result<(), AppError> {
@@ -402,7 +442,7 @@ fn execute<B: Bus + Send>(
             .name("tvc-hil-loop".into())
             .stack_size(LOOP_STACK_BYTES)
             .spawn_scoped(scope, move || {
-                let rt = hil_core::rt::apply(&rt_request);
+                let (rt, _rt_guard) = hil_core::rt::apply(&rt_request);
                 for warning in &rt.warnings {
                     eprintln!("warning: {warning}");
                 }

@@ -88,11 +88,21 @@ pub struct RealtimeConfig {
     pub busy_wait_us: u64,
     /// Stack touched before the loop starts, KiB.
     pub prefault_stack_kib: usize,
+    /// Keep idle CPUs out of deep sleep states during the run (`/dev/cpu_dma_latency` = 0,
+    /// as cyclictest does): costs power, saves the C-state exit on every wake-up.
+    pub zero_cpu_wakeup_latency: bool,
 }
 
 impl Default for RealtimeConfig {
     fn default() -> Self {
-        RealtimeConfig { priority: 80, cpu: None, lock_memory: true, busy_wait_us: 0, prefault_stack_kib: 512 }
+        RealtimeConfig {
+            priority: 80,
+            cpu: None,
+            lock_memory: true,
+            busy_wait_us: 0,
+            prefault_stack_kib: 512,
+            zero_cpu_wakeup_latency: true,
+        }
     }
 }
 

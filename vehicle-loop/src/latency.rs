@@ -82,6 +82,8 @@ pub fn run(args: LatencyArgs) -> Result<ExitCode, AppError> {
         lock_memory: true,
         busy_wait_us: args.busy_wait_us,
         prefault_stack_bytes: 512 * 1024,
+        // As cyclictest does by default: both measured under the same PM QoS.
+        zero_cpu_wakeup_latency: true,
     };
     let period = Duration::from_micros(args.period_us);
     let rounds = args.rounds.min(args.duration);
@@ -101,7 +103,7 @@ pub fn run(args: LatencyArgs) -> Result<ExitCode, AppError> {
         .name("tvc-hil-loop".into())
         .stack_size(8 << 20)
         .spawn(move || {
-            let rt = hil_core::rt::apply(&request);
+            let (rt, _rt_guard) = hil_core::rt::apply(&request);
             let (bus, _peer) = LoopbackBus::pair(16);
             let options =
                 RunnerOptions { busy_wait: Duration::from_micros(request.busy_wait_us), ..Default::default() };

@@ -7,8 +7,8 @@
 pub mod app;
 pub mod bench;
 pub mod config;
-pub mod latency;
 pub mod cyclictest;
+pub mod latency;
 pub mod machine;
 pub mod protocol;
 pub mod report;
