@@ -186,6 +186,28 @@ fn set_fifo(priority: u8, warnings: &mut Vec<String>) {
     }
 }
 
+/// Move the calling thread (and the threads it creates from now on) off `cpu`, onto every
+/// other CPU it may use: the loop's helpers (log writer, stand-in) then never share the
+/// loop's core. Returns whether it did (not with a single allowed CPU).
+pub fn keep_off_cpu(cpu: usize) -> bool {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return false;
+    }
+    // SAFETY: cpu_set_t is plain data; CPU_* stay in bounds (checked above and by the loop
+    // bound); the calls affect the calling thread only.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return false;
+        }
+        libc::CPU_CLR(cpu, &mut set);
+        if libc::CPU_COUNT(&set) == 0 {
+            return false;
+        }
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
+    }
+}
+
 /// The calling thread's policy name and static priority.
 pub fn current_policy() -> (String, i32) {
     match thread_schedule_policy_param(thread_native_id()) {
@@ -268,5 +290,30 @@ mod tests {
         assert!(fifo || status.warnings.iter().any(|w| w.contains("SCHED_FIFO")), "{status:?}");
         assert!(status.obtained.cpu == Some(0) || status.warnings.iter().any(|w| w.contains("pin")), "{status:?}");
         assert_eq!(status.obtained.stack_prefaulted_bytes, 256 * 1024);
+    }
+
+    /// With two or more CPUs allowed, a thread moved off CPU 0 runs on the others only; with
+    /// one, nothing changes.
+    #[test]
+    fn keep_off_cpu_leaves_the_other_cpus() {
+        let allowed =
+            |set: &libc::cpu_set_t| (0..64).filter(|&c| unsafe { libc::CPU_ISSET(c, set) }).collect::<Vec<_>>();
+        let (before, moved, after) = std::thread::spawn(move || {
+            let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+            unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
+            let before = allowed(&set);
+            let moved = keep_off_cpu(before[0]);
+            unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
+            (before, moved, allowed(&set))
+        })
+        .join()
+        .unwrap();
+        if before.len() >= 2 {
+            assert!(moved);
+            assert_eq!(after, before[1..].to_vec());
+        } else {
+            assert!(!moved);
+            assert_eq!(after, before);
+        }
     }
 }

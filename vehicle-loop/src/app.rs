@@ -284,6 +284,11 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         std::fs::create_dir_all(dir).map_err(|e| AppError::Output(format!("--out {}: {e}", dir.display())))?;
         write_file(&dir.join("config.toml"), &plan.config_text)?;
     }
+    if let (ClockKind::Realtime, Some(cpu)) = (plan.clock, plan.rt_request.cpu) {
+        // The log writer and the stand-in, created below, inherit this: they keep off the
+        // loop's core (the loop thread pins itself to it).
+        hil_core::rt::keep_off_cpu(cpu);
+    }
     let (log, writer) = match &args.out {
         Some(dir) => {
             let layout = LogLayout {
