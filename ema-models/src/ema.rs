@@ -30,6 +30,9 @@ pub struct EmaOutputs {
     pub torque_demand_n_m: f64,
     /// Electromagnetic motor torque, N·m.
     pub motor_torque_n_m: f64,
+    /// Amplitude of the motor's terminal current vector (peak phase current of a balanced
+    /// set), A; 0 for motor level 1, a torque source without windings.
+    pub motor_current_a: f64,
     /// Force on the load along the actuator line (positive pushing), N.
     pub force_n: f64,
     /// Electrical power drawn, W.
@@ -118,6 +121,9 @@ impl Ema {
         self.out.stroke_cmd_m = stroke_cmd_m;
         self.out.torque_demand_n_m = control.torque_demand_n_m;
         self.out.motor_torque_n_m = motor.torque_n_m;
+        // Amplitude-invariant: a balanced set of amplitude A has Σ i² = 1.5·A².
+        let i = motor.phase_currents_a;
+        self.out.motor_current_a = ((i[0] * i[0] + i[1] * i[1] + i[2] * i[2]) / 1.5).sqrt();
         self.out.electrical_power_w = motor.electrical_power_w;
         self.out.motor_loss_w = motor.copper_loss_w + motor.iron_friction_magnet_loss_w;
         self.out.limited = control.limited;
@@ -593,5 +599,36 @@ mod tests {
             residual.abs() < 0.005 * electrical_in.abs().max(losses),
             "in {electrical_in} J, stored {stored} J, losses {losses} J"
         );
+    }
+
+    /// With i_d held at zero by the drive, the torque is 1.5·p·ψ_m·|i|: the reported current
+    /// amplitude follows the torque through that constant (here p = 4, ψ_m = 0.06 Wb).
+    #[test]
+    fn the_current_amplitude_is_the_torque_over_the_torque_constant() {
+        let mut ema = Ema::new(&electric(1), 150.0).unwrap();
+        let mut load = StrokeState::default();
+        ema.reset_to(load);
+        let kt = 1.5 * 4.0 * 0.06;
+        let mut checked = 0;
+        for _ in 0..20_000 {
+            step_on_mass(&mut ema, &mut load, 150.0, 0.002, 1e-5);
+            let out = ema.outputs();
+            if out.motor_torque_n_m.abs() > 0.5 {
+                let expected = out.motor_torque_n_m.abs() / kt;
+                assert!(
+                    (out.motor_current_a - expected).abs() < 0.02 * expected,
+                    "{} A vs {expected} A",
+                    out.motor_current_a
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked > 100, "only {checked} steps above 0.5 N·m");
+        let mut level_1 = Ema::new(&params(), 150.0).unwrap();
+        let mut load = StrokeState::default();
+        level_1.reset_to(load);
+        step_on_mass(&mut level_1, &mut load, 150.0, 0.002, 1e-5);
+        assert!(level_1.outputs().motor_torque_n_m.abs() > 0.5);
+        assert_eq!(level_1.outputs().motor_current_a, 0.0, "a torque source has no windings");
     }
 }

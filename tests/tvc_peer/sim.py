@@ -164,7 +164,7 @@ def read_tx_frames(outdir) -> List[dict]:
 SIGNALS_COLUMNS = list("cycle,t_s,pitch_cmd_deg,yaw_cmd_deg,pitch_deg,yaw_deg,stroke1_mm,stroke2_mm,"
                    "stroke1_cmd_mm,stroke2_cmd_mm,stroke_rate1_mm_s,stroke_rate2_mm_s,"
                    "motor_speed1_rad_s,motor_speed2_rad_s,motor_torque1_n_m,motor_torque2_n_m,"
-                   "force1_n,force2_n".split(","))
+                   "force1_n,force2_n,motor_current1_a,motor_current2_a".split(","))
 
 
 def read_signals_csv(outdir) -> Dict[str, list]:

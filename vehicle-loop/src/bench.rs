@@ -44,7 +44,7 @@ pub struct TvcBench {
 }
 
 /// Columns of `signals.csv`.
-pub const SIGNAL_NAMES: [&str; 16] = [
+pub const SIGNAL_NAMES: [&str; 18] = [
     "pitch_cmd_deg",
     "yaw_cmd_deg",
     "pitch_deg",
@@ -61,6 +61,8 @@ pub const SIGNAL_NAMES: [&str; 16] = [
     "motor_torque2_n_m",
     "force1_n",
     "force2_n",
+    "motor_current1_a",
+    "motor_current2_a",
 ];
 
 impl TvcBench {
@@ -189,6 +191,8 @@ impl BenchSystem for TvcBench {
             e[1].motor_torque_n_m,
             e[0].force_n,
             e[1].force_n,
+            e[0].motor_current_a,
+            e[1].motor_current_a,
         ];
         for (slot, value) in out.iter_mut().zip(values) {
             *slot = value;

@@ -469,16 +469,7 @@ struct SignalPlot {
 
 fn signal_plots(header: &[String]) -> Vec<SignalPlot> {
     let currents: Vec<String> = header.iter().filter(|h| h.starts_with("motor_current")).cloned().collect();
-    let motor = if currents.is_empty() {
-        SignalPlot {
-            title: "Motor torques",
-            unit: "N·m",
-            columns: vec!["motor_torque1_n_m".into(), "motor_torque2_n_m".into()],
-        }
-    } else {
-        SignalPlot { title: "Motor currents", unit: "A", columns: currents }
-    };
-    vec![
+    let mut plots = vec![
         SignalPlot {
             title: "Pitch: command and actual",
             unit: "deg",
@@ -490,8 +481,16 @@ fn signal_plots(header: &[String]) -> Vec<SignalPlot> {
             columns: vec!["yaw_cmd_deg".into(), "yaw_deg".into()],
         },
         SignalPlot { title: "Actuator strokes", unit: "mm", columns: vec!["stroke1_mm".into(), "stroke2_mm".into()] },
-        motor,
-    ]
+        SignalPlot {
+            title: "Motor torques",
+            unit: "N·m",
+            columns: vec!["motor_torque1_n_m".into(), "motor_torque2_n_m".into()],
+        },
+    ];
+    if !currents.is_empty() {
+        plots.push(SignalPlot { title: "Motor currents (amplitude)", unit: "A", columns: currents });
+    }
+    plots
 }
 
 /// The plotted signals of signals.csv, decimated, and how many rows it had.

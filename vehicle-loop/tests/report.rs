@@ -334,12 +334,13 @@ fn stepped_run_without_optional_files() {
     assert_eq!(r["warnings"], json!([]));
     f.compute.check("compute", &r["timing"]["compute_ns"]);
     let html = std::fs::read_to_string(tmp.0.join("report.html")).unwrap();
-    // Wake-up latency is a note, not an empty plot: compute, RX-to-TX and 4 signal plots.
-    assert_eq!(svgs(&html).len(), 6);
+    // Wake-up latency is a note, not an empty plot: compute, RX-to-TX and 5 signal plots
+    // (command/actual per axis, strokes, torques, currents).
+    assert_eq!(svgs(&html).len(), 7);
     assert!(html.contains("no samples (stepped clock"));
-    // Currents preferred over torques when logged.
+    // Currents plotted beside the torques when logged.
     assert!(html.contains("Motor currents") && html.contains("motor_current2_a"));
-    assert!(!html.contains("Motor torques"));
+    assert!(html.contains("Motor torques"));
     assert!(html.contains("not recorded in summary.json"));
     // 300 rows: no decimation, every row drawn.
     let pitch = svgs(&html)[2];
