@@ -20,8 +20,9 @@ pub struct CycleTiming {
     pub overrun: bool,
 }
 
-/// min/avg/p99/max of one quantity, in ns.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+/// count/min/avg/p50/p99/p99.9/max of one quantity (ns here; the holder's name gives the
+/// unit where it is not).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct Percentiles {
     /// Samples.
     pub count: u64,

@@ -540,37 +540,23 @@ fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
         "tracking: pitch error rms {:.4} deg, max {:.4} deg; yaw error rms {:.4} deg, max {:.4} deg",
         t.pitch_rms_deg, t.pitch_max_deg, t.yaw_rms_deg, t.yaw_max_deg
     );
-    let w = &r.timing.wake_latency_ns;
-    if w.count > 0 {
-        println!(
-            "timing: wake-up latency min/avg/p99/max = {}/{}/{}/{} us",
-            us(w.min as f64),
-            us(w.avg),
-            us(w.p99 as f64),
-            us(w.max as f64)
-        );
+    // min/avg/p99/max in µs, the shape of every timing line.
+    let figures = |p: &hil_core::Percentiles| {
+        format!("{}/{}/{}/{}", us(p.min as f64), us(p.avg), us(p.p99 as f64), us(p.max as f64))
+    };
+    if r.timing.wake_latency_ns.count > 0 {
+        println!("timing: wake-up latency min/avg/p99/max = {} us", figures(&r.timing.wake_latency_ns));
     }
-    let c = &r.timing.compute_ns;
     println!(
-        "timing: compute min/avg/p99/max = {}/{}/{}/{} us; overruns {} ({} deadlines skipped, policy {})",
-        us(c.min as f64),
-        us(c.avg),
-        us(c.p99 as f64),
-        us(c.max as f64),
+        "timing: compute min/avg/p99/max = {} us; overruns {} ({} deadlines skipped, policy {})",
+        figures(&r.timing.compute_ns),
         r.timing.overruns,
         r.timing.skipped_cycles,
         r.overrun_policy
     );
     let l = &r.timing.rx_to_tx_ns;
     if l.count > 0 {
-        println!(
-            "timing: rx-to-tx latency min/avg/p99/max = {}/{}/{}/{} us over {} commands",
-            us(l.min as f64),
-            us(l.avg),
-            us(l.p99 as f64),
-            us(l.max as f64),
-            l.count
-        );
+        println!("timing: rx-to-tx latency min/avg/p99/max = {} us over {} commands", figures(l), l.count);
     }
     if plan.clock == ClockKind::Realtime {
         let o = &rt.obtained;

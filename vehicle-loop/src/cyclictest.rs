@@ -89,23 +89,7 @@ impl CyclictestParams {
 }
 
 /// Latency figures in µs, the percentile record of `cyclictest.json`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct LatencyUs {
-    /// Samples, overflows included.
-    pub count: u64,
-    /// Smallest.
-    pub min: u64,
-    /// Mean.
-    pub avg: f64,
-    /// Median.
-    pub p50: u64,
-    /// 99th percentile.
-    pub p99: u64,
-    /// 99.9th percentile.
-    pub p999: u64,
-    /// Largest (cyclictest's own, exact even past the histogram's range).
-    pub max: u64,
-}
+pub type LatencyUs = hil_core::Percentiles;
 
 /// The content of `cyclictest.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

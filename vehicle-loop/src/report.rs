@@ -63,23 +63,7 @@ pub struct ReportOutput {
 
 /// A distribution's figures: count, min, avg, p50, p99, p99.9, max (the unit is in the key
 /// that holds it).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Figures {
-    /// Samples.
-    pub count: u64,
-    /// Smallest.
-    pub min: u64,
-    /// Mean.
-    pub avg: f64,
-    /// Median.
-    pub p50: u64,
-    /// 99th percentile.
-    pub p99: u64,
-    /// 99.9th percentile.
-    pub p999: u64,
-    /// Largest.
-    pub max: u64,
-}
+pub type Figures = hil_core::Percentiles;
 
 /// The loop's timing in `report.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -637,7 +621,7 @@ struct HistLine<'a> {
 }
 
 /// A cyclictest-style histogram: latency in µs on x, count on a log y axis.
-fn histogram_svg(title: &str, lines: &[HistLine], floor_bin_us: f64) -> Result<String, ReportError> {
+fn histogram_svg(title: &str, x_desc: &str, lines: &[HistLine], floor_bin_us: f64) -> Result<String, ReportError> {
     let err = plot_error(title);
     let max_ns = lines.iter().filter_map(|l| l.buckets.iter().rev().find(|b| b.1 > 0)).map(|b| b.0).max().unwrap_or(1);
     let width_us = nice_bin_width_us(max_ns as f64 / 1e3, 400.0, floor_bin_us);
@@ -661,7 +645,7 @@ fn histogram_svg(title: &str, lines: &[HistLine], floor_bin_us: f64) -> Result<S
             .map_err(|e| err(e.to_string()))?;
         chart
             .configure_mesh()
-            .x_desc("latency, µs")
+            .x_desc(x_desc)
             .y_desc("count")
             .y_label_formatter(&|v| format!("{v:.0}"))
             .draw()
@@ -1020,17 +1004,23 @@ fn render_html(summary: &ReportSummary, run: &RunDir) -> Result<String, ReportEr
             });
         }
         // 1 µs bins at least: cyclictest's own resolution, so the two lines compare.
-        plot_block(&mut h, &histogram_svg("Wake-up latency", &lines, 1.0)?);
+        plot_block(&mut h, &histogram_svg("Wake-up latency", "latency, µs", &lines, 1.0)?);
     }
-    for (title, buckets, f, empty) in [
-        ("Compute time per cycle", &hist.compute_ns, &t.compute_ns, "no samples (no cycle ran)"),
-        ("RX-to-TX latency", &hist.rx_to_tx_ns, &t.rx_to_tx_ns, "no samples (no command frame was answered)"),
+    for (title, x_desc, buckets, f, empty) in [
+        ("Compute time per cycle", "compute time, µs", &hist.compute_ns, &t.compute_ns, "no samples (no cycle ran)"),
+        (
+            "RX-to-TX latency",
+            "latency, µs",
+            &hist.rx_to_tx_ns,
+            &t.rx_to_tx_ns,
+            "no samples (no command frame was answered)",
+        ),
     ] {
         if f.count == 0 {
             note(&mut h, title, empty);
         } else {
             let line = HistLine { label: format!("{} samples", f.count), color: COLORS[0], buckets };
-            plot_block(&mut h, &histogram_svg(title, &[line], 0.0)?);
+            plot_block(&mut h, &histogram_svg(title, x_desc, &[line], 0.0)?);
         }
     }
     h.push_str("</section>\n");
