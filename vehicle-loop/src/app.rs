@@ -40,8 +40,8 @@ pub enum Command {
     /// Run the bench loop. With no options: the embedded CALLISTO-class default on the
     /// loopback bus, flown by the built-in flight-computer stand-in, in real time.
     Run(RunArgs),
-    /// Measure the loop's own wake-up latency with no model work, then cyclictest with the
-    /// same period, priority, duration and CPU, and set the two side by side.
+    /// Measure the loop's own wake-up latency with no model work and cyclictest with the same
+    /// period, priority, duration and CPU, in alternating rounds, and set the two side by side.
     Latency(crate::latency::LatencyArgs),
     /// Write report.html (self-contained, plots inline) and report.json for a run directory.
     Report(ReportArgs),
