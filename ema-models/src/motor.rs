@@ -94,6 +94,8 @@ struct PmsmLosses {
     magnet_constant_share: f64,
     cogging_order: f64,
     cogging: [[f64; 2]; 8],
+    /// `(sin φ_k, cos φ_k)` of each harmonic's phase.
+    cogging_phase_sin_cos: [(f64, f64); 8],
     cogging_len: usize,
 }
 
@@ -134,20 +136,24 @@ impl PmsmLosses {
             magnet_ref_current: p.magnet_ref_current_a,
             magnet_constant_share: p.magnet_constant_share,
             cogging_order: f64::from(p.slots / gcd(p.slots, two_p) * two_p),
+            cogging_phase_sin_cos: cogging.map(|h| h[1].sin_cos()),
             cogging,
             cogging_len: p.cogging.len().min(8),
         }
     }
 
     fn friction_torque(&self, speed: f64) -> f64 {
-        let k = self.friction_exponent;
-        braking_torque(self.friction_torque_ref, self.friction_ref_speed, speed, |x| x.powf(k - 1.0))
+        let power = self.friction_exponent - 1.0;
+        // Whole exponents (the usual 1, 2, 3) by multiplication: powf is the dearest call here.
+        let whole = power.fract() == 0.0 && power.abs() <= 8.0;
+        let shape = |x: f64| if whole { x.powi(power as i32) } else { x.powf(power) };
+        braking_torque(self.friction_torque_ref, self.friction_ref_speed, speed, shape)
     }
 
-    fn magnet_torque(&self, speed: f64, current: f64) -> f64 {
+    /// Magnet-loss braking torque for the current vector's squared magnitude `current_sq` (A²).
+    fn magnet_torque(&self, speed: f64, current_sq: f64) -> f64 {
         let c = self.magnet_constant_share;
-        let i = current / self.magnet_ref_current;
-        let share = c + (1.0 - c) * i * i;
+        let share = c + (1.0 - c) * current_sq / (self.magnet_ref_current * self.magnet_ref_current);
         braking_torque(self.magnet_torque_ref * share, self.magnet_ref_speed, speed, |_| 1.0)
     }
 
@@ -159,23 +165,26 @@ impl PmsmLosses {
         self.core_g_ref * (r * self.core_ref_speed / w + 1.0 - r)
     }
 
+    /// `(sin, cos)` of `k·N_L·θ + φ_k` for each harmonic k, by the angle-addition recurrence
+    /// from one `sin_cos` (the harmonics' own sines were a tenth of the motor's step).
+    fn cogging_terms(&self, angle: f64) -> impl Iterator<Item = (f64, f64, f64, f64)> + '_ {
+        let (s1, c1) = (self.cogging_order * angle).sin_cos();
+        let (mut s, mut c) = (0.0, 1.0); // k = 0
+        self.cogging[..self.cogging_len].iter().zip(&self.cogging_phase_sin_cos).enumerate().map(
+            move |(k, (h, &(sp, cp)))| {
+                (s, c) = (s * c1 + c * s1, c * c1 - s * s1); // now k + 1
+                let order = (k + 1) as f64 * self.cogging_order;
+                (h[0], order, s * cp + c * sp, c * cp - s * sp)
+            },
+        )
+    }
+
     fn cogging_torque(&self, angle: f64) -> f64 {
-        self.cogging[..self.cogging_len]
-            .iter()
-            .enumerate()
-            .map(|(k, h)| h[0] * ((k + 1) as f64 * self.cogging_order * angle + h[1]).sin())
-            .sum()
+        self.cogging_terms(angle).map(|(amplitude, _, sin, _)| amplitude * sin).sum()
     }
 
     fn cogging_energy(&self, angle: f64) -> f64 {
-        self.cogging[..self.cogging_len]
-            .iter()
-            .enumerate()
-            .map(|(k, h)| {
-                let order = (k + 1) as f64 * self.cogging_order;
-                h[0] / order * (order * angle + h[1]).cos()
-            })
-            .sum()
+        self.cogging_terms(angle).map(|(amplitude, order, _, cos)| amplitude / order * cos).sum()
     }
 }
 
@@ -289,7 +298,7 @@ impl Motor for PmsmDq {
         if let Some(l) = self.losses {
             let speed = shaft.speed_rad_s;
             let friction = l.friction_torque(speed);
-            let magnet = l.magnet_torque(speed, id.hypot(iq));
+            let magnet = l.magnet_torque(speed, id * id + iq * iq);
             // Core loss from the induced voltage, drawn in phase with the terminal voltage.
             let induced = [v[0] - r * id, v[1] - r * iq];
             let core_loss = 1.5 * l.core_conductance(w_e) * (induced[0] * induced[0] + induced[1] * induced[1]);
@@ -494,6 +503,11 @@ pub(crate) mod tests {
         assert!((l.friction_torque(speed) * speed - 20.0 / 4.0).abs() < 1e-12);
         assert!((l.friction_torque(-speed) + l.friction_torque(speed)).abs() < 1e-15);
         assert!(l.friction_torque(0.0) == 0.0);
+        // A fractional exponent: P = P_ref·(ω/ω_ref)^1.5, 20 W·0.5^1.5 at half speed.
+        let mut p = losses();
+        p.friction_exponent = 1.5;
+        let l = PmsmLosses::new(&p, 4);
+        assert!((l.friction_torque(speed) * speed - 20.0 * 0.5f64.powf(1.5)).abs() < 1e-12);
     }
 
     /// Spinning with the terminal voltage equal to the back-EMF (so no winding current):

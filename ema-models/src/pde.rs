@@ -162,7 +162,7 @@ impl FieldOrientedDrive {
         let feedforward = [-w_e * self.lq_h * i[1], w_e * (self.ld_h * i[0] + self.flux_wb)];
         let v_pi = |k: usize| self.kp[k] * error[k] + self.integral_v[k] + feedforward[k];
         let mut v = [v_pi(0), v_pi(1)];
-        let magnitude = v[0].hypot(v[1]);
+        let magnitude = (v[0] * v[0] + v[1] * v[1]).sqrt();
         if magnitude > self.voltage_limit_v {
             let scale = self.voltage_limit_v / magnitude;
             v = [v[0] * scale, v[1] * scale];
