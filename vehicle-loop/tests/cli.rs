@@ -267,3 +267,35 @@ fn report_refuses_what_is_not_a_run_directory() {
     assert!(err.contains("summary.json"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Without privileges (as `nobody`, with every capability dropped) the realtime run says
+/// what it could not get, records it in summary.json, and runs on at normal priority. Only
+/// root can drop to nobody; under another user the test has nothing to drop and says so.
+#[test]
+fn without_privileges_the_run_warns_records_and_runs_on() {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 || !std::path::Path::new("/usr/bin/setpriv").exists() {
+        eprintln!("skipped: needs root and setpriv (util-linux) to run the binary as nobody");
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("tvc-hil-nopriv-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::set_permissions(&dir, std::os::unix::fs::PermissionsExt::from_mode(0o777)).unwrap();
+    let out = Command::new("/usr/bin/setpriv")
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--inh-caps=-all", "--"])
+        .arg(env!("CARGO_BIN_EXE_tvc-hil"))
+        .args(["run", "--clock", "realtime", "--duration", "0.3", "--out", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(0), "{stdout}{stderr}");
+    assert!(stderr.contains("warning: SCHED_FIFO priority 80 refused"), "{stderr}");
+    assert!(stdout.contains("scheduling=SCHED_OTHER") && stdout.contains("run: 300 cycles"), "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["rt"]["obtained"]["policy"], "SCHED_OTHER");
+    assert_eq!(summary["rt"]["requested"]["priority"], 80);
+    let warnings = summary["rt"]["warnings"].as_array().unwrap();
+    assert!(warnings.iter().any(|w| w.as_str().unwrap().contains("SCHED_FIFO")), "{warnings:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
