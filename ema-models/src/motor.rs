@@ -93,6 +93,8 @@ struct PmsmLosses {
     magnet_ref_current: f64,
     magnet_constant_share: f64,
     cogging_order: f64,
+    /// `N_L / p`: cogging periods per electrical period.
+    cogging_per_electrical: u32,
     cogging: [[f64; 2]; 8],
     /// `(sin φ_k, cos φ_k)` of each harmonic's phase.
     cogging_phase_sin_cos: [(f64, f64); 8],
@@ -136,6 +138,7 @@ impl PmsmLosses {
             magnet_ref_current: p.magnet_ref_current_a,
             magnet_constant_share: p.magnet_constant_share,
             cogging_order: f64::from(p.slots / gcd(p.slots, two_p) * two_p),
+            cogging_per_electrical: p.slots / gcd(p.slots, two_p) * 2,
             cogging_phase_sin_cos: cogging.map(|h| h[1].sin_cos()),
             cogging,
             cogging_len: p.cogging.len().min(8),
@@ -166,9 +169,8 @@ impl PmsmLosses {
     }
 
     /// `(sin, cos)` of `k·N_L·θ + φ_k` for each harmonic k, by the angle-addition recurrence
-    /// from one `sin_cos` (the harmonics' own sines were a tenth of the motor's step).
-    fn cogging_terms(&self, angle: f64) -> impl Iterator<Item = (f64, f64, f64, f64)> + '_ {
-        let (s1, c1) = (self.cogging_order * angle).sin_cos();
+    /// from `(sin, cos)` of `N_L·θ` (the harmonics' own sines were a tenth of the motor's step).
+    fn cogging_terms(&self, (s1, c1): (f64, f64)) -> impl Iterator<Item = (f64, f64, f64, f64)> + '_ {
         let (mut s, mut c) = (0.0, 1.0); // k = 0
         self.cogging[..self.cogging_len].iter().zip(&self.cogging_phase_sin_cos).enumerate().map(
             move |(k, (h, &(sp, cp)))| {
@@ -179,12 +181,24 @@ impl PmsmLosses {
         )
     }
 
-    fn cogging_torque(&self, angle: f64) -> f64 {
-        self.cogging_terms(angle).map(|(amplitude, _, sin, _)| amplitude * sin).sum()
+    /// Cogging torque from `(sin, cos)` of `N_L·θ`.
+    fn cogging_torque_at(&self, base: (f64, f64)) -> f64 {
+        self.cogging_terms(base).map(|(amplitude, _, sin, _)| amplitude * sin).sum()
+    }
+
+    /// `(sin, cos)` of `N_L·θ` from those of the electrical angle `p·θ`: `N_L = lcm(slots, 2p)`
+    /// is a whole multiple of p, so a few angle additions replace a `sin_cos`.
+    fn cogging_base(&self, (se, ce): (f64, f64)) -> (f64, f64) {
+        let (mut s, mut c) = (se, ce);
+        for _ in 1..self.cogging_per_electrical {
+            (s, c) = (s * ce + c * se, c * ce - s * se);
+        }
+        (s, c)
     }
 
     fn cogging_energy(&self, angle: f64) -> f64 {
-        self.cogging_terms(angle).map(|(amplitude, order, _, cos)| amplitude / order * cos).sum()
+        let base = (self.cogging_order * angle).sin_cos();
+        self.cogging_terms(base).map(|(amplitude, order, _, cos)| amplitude / order * cos).sum()
     }
 }
 
@@ -307,7 +321,7 @@ impl Motor for PmsmDq {
                 let g = core_loss / (1.5 * v_sq);
                 self.core_current_dq_a = [g * v[0], g * v[1]];
             }
-            out.torque_n_m = electromagnetic - friction - magnet + l.cogging_torque(shaft.angle_rad);
+            out.torque_n_m = electromagnetic - friction - magnet + l.cogging_torque_at(l.cogging_base(sin_cos));
             out.electrical_power_w += if v_sq > 0.0 { core_loss } else { 0.0 };
             out.iron_friction_magnet_loss_w = (friction + magnet) * speed + if v_sq > 0.0 { core_loss } else { 0.0 };
         }
