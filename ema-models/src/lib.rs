@@ -20,6 +20,7 @@ pub mod motor;
 pub mod params;
 pub mod pde;
 pub mod pwm;
+pub mod sensor;
 pub mod transmission;
 
 pub use controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};

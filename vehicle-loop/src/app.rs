@@ -268,7 +268,19 @@ fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
             ),
         }));
     }
-    Ok(TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps))
+    let mut bench = TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
+    let mut sensors = [None, None];
+    for (k, (slot, a)) in sensors.iter_mut().zip(&c.actuator).enumerate() {
+        if let Some(p) = &a.stroke_sensor {
+            let sensor = ema_models::sensor::Sensor::new(p, c.loop_.period_s, 0.0).map_err(|e| {
+                let e = e.within(&format!("actuator[{k}].stroke_sensor"));
+                AppError::Config(ConfigError::Key { file: plan.config_name.clone(), key: e.field, reason: e.reason })
+            })?;
+            *slot = Some(sensor);
+        }
+    }
+    bench.set_stroke_sensors(sensors);
+    Ok(bench)
 }
 
 fn run(args: RunArgs) -> Result<ExitCode, AppError> {

@@ -2,13 +2,15 @@
 //!
 //! Read: each accepted TVC command is clamped to the gimbal range and turned into
 //! stroke commands once (inverse kinematics). Update: `substeps` physics steps.
-//! Write: telemetry from the actuators' measured strokes (the deflection is
-//! recovered from the strokes, as the EMA controllers do from their LVDTs), and under
-//! the realtime clock the loop's own health (TVC_LOOP).
+//! Write: telemetry from the actuators' measured strokes (through the configured stroke
+//! sensor models; the deflection is recovered from them, as the EMA controllers do from
+//! their LVDTs), and under the realtime clock the loop's own health (TVC_LOOP).
 
 use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
 use nalgebra::Vector2;
 use serde::Serialize;
+
+use ema_models::sensor::Sensor;
 
 use crate::protocol::{BenchProtocol, EmaStatus, TvcCommand};
 use crate::stand::{angles_from_strokes, strokes_from_angles, TestStand};
@@ -41,6 +43,9 @@ pub struct TvcBench {
     error_max: Vector2<f64>,
     cycles: u64,
     send_loop_status: bool,
+    /// Stroke transducers (ideal when absent), and this cycle's readings, m.
+    stroke_sensors: [Option<Sensor>; 2],
+    measured_strokes_m: Vector2<f64>,
 }
 
 /// Columns of `signals.csv`.
@@ -81,7 +86,14 @@ impl TvcBench {
             error_max: Vector2::zeros(),
             cycles: 0,
             send_loop_status: false,
+            stroke_sensors: [None, None],
+            measured_strokes_m: Vector2::zeros(),
         }
+    }
+
+    /// Put a sensor model on each actuator's stroke measurement (sampled once per period).
+    pub fn set_stroke_sensors(&mut self, sensors: [Option<Sensor>; 2]) {
+        self.stroke_sensors = sensors;
     }
 
     /// Put the loop's health (TVC_LOOP) on the bus: for the realtime clock, where it means
@@ -130,7 +142,7 @@ impl TvcBench {
     fn status(&self, k: usize) -> EmaStatus {
         let o = self.stand.ema_outputs(k);
         EmaStatus {
-            stroke_mm: o.stroke_m * 1e3,
+            stroke_mm: self.measured_strokes_m[k] * 1e3,
             stroke_rate_mm_s: o.stroke_rate_m_s * 1e3,
             motor_speed_rad_s: o.motor_speed_rad_s,
             motor_torque_n_m: o.motor_torque_n_m,
@@ -152,7 +164,11 @@ impl BenchSystem for TvcBench {
         for _ in 0..self.substeps {
             self.stand.step(self.stroke_cmd_m, self.substep_s);
         }
-        let q = angles_from_strokes(self.stand.geometry(), self.stand.strokes_m())
+        let truth = self.stand.strokes_m();
+        for (k, sensor) in self.stroke_sensors.iter_mut().enumerate() {
+            self.measured_strokes_m[k] = sensor.as_mut().map_or(truth[k], |s| s.sample(truth[k]));
+        }
+        let q = angles_from_strokes(self.stand.geometry(), self.measured_strokes_m)
             .unwrap_or_else(|| self.stand.angles_rad());
         self.measured_deg = q.map(f64::to_degrees);
         let error = Vector2::new(self.command.pitch_deg, self.command.yaw_deg) - self.measured_deg;

@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
+use ema_models::sensor::SensorParams;
 use ema_models::{ControllerParams, EmaParams, MotorParams, ParamError, PdeParams, TransmissionParams};
 use hil_core::OverrunPolicy;
 use serde::Deserialize;
@@ -191,6 +192,10 @@ pub struct ActuatorConfig {
     pub motor: MotorParams,
     /// Roller screw.
     pub transmission: TransmissionParams,
+    /// The stroke transducer (LVDT) as the telemetry sees it, sampled once per loop period:
+    /// delay, bias, seeded noise, range, resolution. Absent: ideal.
+    #[serde(default)]
+    pub stroke_sensor: Option<SensorParams>,
 }
 
 impl ActuatorConfig {
@@ -353,6 +358,9 @@ impl BenchConfig {
                 return Err(ParamError::new(format!("{at}.structure_attach_m"), "attach points must be finite"));
             }
             a.ema_params().validate().map_err(|e| e.within(&at))?;
+            if let Some(sensor) = &a.stroke_sensor {
+                sensor.validate().map_err(|e| e.within(&format!("{at}.stroke_sensor")))?;
+            }
         }
         for (i, step) in self.standin.steps.iter().enumerate() {
             if step.iter().any(|v| !v.is_finite()) {
@@ -434,6 +442,24 @@ mod tests {
         assert!(msg.contains("realtime.busy_wait_us"), "{msg}");
         let msg = error_for(|t| t.replacen("signal_decimation = 1 ", "signal_decimation = 0 ", 1));
         assert!(msg.contains("log.signal_decimation"), "{msg}");
+    }
+
+    /// A stroke sensor table in the first actuator: read, and its bad values named by key.
+    #[test]
+    fn a_stroke_sensor_is_read_and_checked() {
+        let with_sensor = |body: &str| {
+            let second = DEFAULT_CONFIG_TOML.match_indices("[[actuator]]").nth(1).unwrap().0;
+            let (head, tail) = DEFAULT_CONFIG_TOML.split_at(second);
+            format!("{head}[actuator.stroke_sensor]\n{body}\n\n{tail}")
+        };
+        let c = BenchConfig::from_toml(&with_sensor("noise_std = 1e-5\nresolution = 1e-5"), "x.toml").unwrap();
+        let sensor = c.actuator[0].stroke_sensor.as_ref().unwrap();
+        assert_eq!((sensor.noise_std, sensor.resolution), (Some(1e-5), Some(1e-5)));
+        assert!(c.actuator[1].stroke_sensor.is_none());
+        let msg = BenchConfig::from_toml(&with_sensor("resolution = -1.0"), "x.toml").unwrap_err().to_string();
+        assert!(msg.contains("actuator[0].stroke_sensor.resolution"), "{msg}");
+        let msg = BenchConfig::from_toml(&with_sensor("noise = 1.0"), "x.toml").unwrap_err().to_string();
+        assert!(msg.contains("noise") && msg.contains("unknown field"), "{msg}");
     }
 
     #[test]

@@ -157,3 +157,46 @@ fn the_loop_status_goes_out_every_hundred_cycles_when_asked() {
     assert_eq!(value("WakeLatency"), 65535.0);
     assert_eq!(value("LastOverrunCause"), 2.0);
 }
+
+/// A stroke sensor with a 1 mm bias on EMA1 (ideal EMA2): EMA1_STATUS carries the true
+/// stroke plus 1 mm (to the DBC's 0.01 mm), EMA2_STATUS the true stroke; and two benches
+/// with the same seeded noise send the same frames.
+#[test]
+fn stroke_sensors_shape_what_the_telemetry_reports() {
+    use ema_models::sensor::{Sensor, SensorParams};
+    let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
+    let status = [db.message("EMA1_STATUS").unwrap().clone(), db.message("EMA2_STATUS").unwrap().clone()];
+    let biased = SensorParams { bias: Some(1e-3), ..Default::default() };
+    let mut b = bench();
+    b.set_stroke_sensors([Some(Sensor::new(&biased, 1e-3, 0.0).unwrap()), None]);
+    let mut fc = Fc::new();
+    b.on_frame(&rx(fc.command(2.0, -1.0)));
+    let mut tx = TxQueue::with_capacity(16);
+    for k in 0..=45 {
+        b.update(k);
+        tx.clear();
+        b.write(k, &LoopStatus::default(), &mut tx);
+    }
+    let truth = b.stand().strokes_m();
+    for (i, (m, offset)) in status.iter().zip([1e-3, 0.0]).enumerate() {
+        let frame = tx.frames().iter().find(|f| f.id() == m.id).expect("a status frame in cycle 45");
+        let stroke_mm = m.signal("Stroke").unwrap().decode(frame.data());
+        let expected_mm = (truth[i] + offset) * 1e3;
+        assert!((stroke_mm - expected_mm).abs() <= 0.005 + 1e-9, "EMA{}: {stroke_mm} vs {expected_mm}", i + 1);
+    }
+    let noisy = SensorParams { noise_std: Some(1e-4), seed: Some(42), ..Default::default() };
+    let frames = || {
+        let mut b = bench();
+        b.set_stroke_sensors([Some(Sensor::new(&noisy, 1e-3, 0.0).unwrap()), None]);
+        let mut out = Vec::new();
+        let mut tx = TxQueue::with_capacity(16);
+        for k in 0..20 {
+            b.update(k);
+            tx.clear();
+            b.write(k, &LoopStatus::default(), &mut tx);
+            out.extend(tx.frames().iter().map(|f| f.data().to_vec()));
+        }
+        out
+    };
+    assert_eq!(frames(), frames());
+}
