@@ -212,10 +212,13 @@ fn realtime_options_are_checked_and_halt_stops_the_run() {
 #[test]
 fn a_batch_run_shows_progress() {
     let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/callisto-pwm.toml");
-    let (code, out, err) = run(&["run", "--config", config, "--clock", "stepped", "--duration", "3", "--progress"]);
+    // Long enough to last past the first second: a debug build runs the PWM chain ~20x slower.
+    let (duration, cycles) = if cfg!(debug_assertions) { ("0.3", 300) } else { ("3", 3000) };
+    let (code, out, err) =
+        run(&["run", "--config", config, "--clock", "stepped", "--duration", duration, "--progress"]);
     assert_eq!(code, 0, "{out}{err}");
     let line = err.lines().find(|l| l.starts_with("progress: ")).expect(&err);
-    assert!(line.contains(" of 3000 (") && line.contains("x real time"), "{line}");
+    assert!(line.contains(&format!(" of {cycles} (")) && line.contains("x real time"), "{line}");
 }
 
 /// `tvc-hil latency` measures the idle loop and cyclictest in turns and writes a run
