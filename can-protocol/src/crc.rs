@@ -1,68 +1,98 @@
-//! CRC-8 SAE J1850: polynomial 0x1D, initial value 0xFF, final XOR 0xFF, no reflection
-//! (check value 0x4B over the ASCII string "123456789").
+//! 8-bit CRCs, table-driven, with any generator polynomial, initial value and final XOR
+//! (not reflected): the family the AUTOSAR E2E profiles use. [`Crc8::SAE_J1850`] is the
+//! reference protocol's (check value 0x4B over the ASCII string "123456789");
+//! [`Crc8::AUTOSAR_P1`] is the same polynomial as E2E profile 1 applies it (start value and
+//! final XOR 0x00); [`Crc8::H2F`] is CRC-8/AUTOSAR (polynomial 0x2F).
 
-/// Generator polynomial (x^8 + x^4 + x^3 + x^2 + 1, top bit implicit).
-const POLY: u8 = 0x1D;
-/// Initial register value.
-const INIT: u8 = 0xFF;
-/// Value XORed into the register at the end.
-const XOR_OUT: u8 = 0xFF;
-
-/// Byte-at-a-time lookup table, built at compile time so the per-frame CRC is one
-/// table look-up per byte on the real-time thread.
-const TABLE: [u8; 256] = build_table();
-
-const fn build_table() -> [u8; 256] {
-    let mut table = [0u8; 256];
-    let mut byte = 0;
-    while byte < 256 {
-        // `byte < 256`, so the cast is lossless.
-        let mut reg = byte as u8;
-        let mut bit = 0;
-        while bit < 8 {
-            reg = if reg & 0x80 != 0 { (reg << 1) ^ POLY } else { reg << 1 };
-            bit += 1;
-        }
-        table[byte] = reg;
-        byte += 1;
-    }
-    table
+/// The parameters of an 8-bit CRC (MSB first, no reflection).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Crc8Params {
+    /// Generator polynomial, top bit implicit (0x1D is x^8 + x^4 + x^3 + x^2 + 1).
+    pub polynomial: u8,
+    /// Initial register value.
+    pub init: u8,
+    /// Value XORed into the register at the end.
+    pub xor_out: u8,
 }
 
-/// Incremental CRC-8 SAE J1850 over several byte slices.
+/// An 8-bit CRC with its byte-at-a-time lookup table, built once (at compile time for the
+/// constants) so that the per-frame CRC is one table look-up per byte on the real-time thread.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct Crc8 {
+    params: Crc8Params,
+    table: [u8; 256],
+}
+
+impl std::fmt::Debug for Crc8 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.params.fmt(f)
+    }
+}
+
+impl Crc8 {
+    /// CRC-8 SAE J1850: polynomial 0x1D, initial value 0xFF, final XOR 0xFF.
+    pub const SAE_J1850: Crc8 = Crc8::new(Crc8Params { polynomial: 0x1D, init: 0xFF, xor_out: 0xFF });
+    /// The J1850 polynomial as AUTOSAR E2E profile 1 uses it: initial value and final XOR 0x00.
+    pub const AUTOSAR_P1: Crc8 = Crc8::new(Crc8Params { polynomial: 0x1D, init: 0x00, xor_out: 0x00 });
+    /// CRC-8/AUTOSAR ("8H2F", E2E profile 2): polynomial 0x2F, initial value and final XOR 0xFF.
+    pub const H2F: Crc8 = Crc8::new(Crc8Params { polynomial: 0x2F, init: 0xFF, xor_out: 0xFF });
+
+    /// The CRC with these parameters.
+    pub const fn new(params: Crc8Params) -> Crc8 {
+        let mut table = [0u8; 256];
+        let mut byte = 0;
+        while byte < 256 {
+            // `byte < 256`, so the cast is lossless.
+            let mut reg = byte as u8;
+            let mut bit = 0;
+            while bit < 8 {
+                reg = if reg & 0x80 != 0 { (reg << 1) ^ params.polynomial } else { reg << 1 };
+                bit += 1;
+            }
+            table[byte] = reg;
+            byte += 1;
+        }
+        Crc8 { params, table }
+    }
+    /// Its parameters.
+    pub fn params(&self) -> Crc8Params {
+        self.params
+    }
+    /// A fresh computation.
+    pub fn start(&self) -> Crc8State<'_> {
+        Crc8State { crc: self, state: self.params.init }
+    }
+    /// The CRC of one byte slice.
+    pub fn checksum(&self, bytes: &[u8]) -> u8 {
+        let mut state = self.start();
+        state.update(bytes);
+        state.finish()
+    }
+}
+
+/// An incremental computation over several byte slices.
 #[derive(Clone, Copy, Debug)]
-pub struct Crc8J1850 {
+pub struct Crc8State<'c> {
+    crc: &'c Crc8,
     state: u8,
 }
 
-impl Crc8J1850 {
-    /// A fresh computation (state = initial value 0xFF).
-    pub fn new() -> Self {
-        Self { state: INIT }
-    }
+impl Crc8State<'_> {
     /// Feed bytes.
     pub fn update(&mut self, bytes: &[u8]) {
         for &b in bytes {
-            self.state = TABLE[usize::from(self.state ^ b)];
+            self.state = self.crc.table[usize::from(self.state ^ b)];
         }
     }
-    /// The CRC (state XOR 0xFF).
+    /// The CRC (the register XOR the final value).
     pub fn finish(&self) -> u8 {
-        self.state ^ XOR_OUT
-    }
-}
-
-impl Default for Crc8J1850 {
-    fn default() -> Self {
-        Self::new()
+        self.state ^ self.crc.params.xor_out
     }
 }
 
 /// CRC-8 SAE J1850 of one byte slice.
 pub fn crc8_sae_j1850(bytes: &[u8]) -> u8 {
-    let mut crc = Crc8J1850::new();
-    crc.update(bytes);
-    crc.finish()
+    Crc8::SAE_J1850.checksum(bytes)
 }
 
 #[cfg(test)]
@@ -70,15 +100,15 @@ mod tests {
     use super::*;
 
     /// Straightforward bit-serial definition, to check the table against.
-    fn bitwise(bytes: &[u8]) -> u8 {
-        let mut reg = INIT;
+    fn bitwise(p: Crc8Params, bytes: &[u8]) -> u8 {
+        let mut reg = p.init;
         for &b in bytes {
             reg ^= b;
             for _ in 0..8 {
-                reg = if reg & 0x80 != 0 { (reg << 1) ^ POLY } else { reg << 1 };
+                reg = if reg & 0x80 != 0 { (reg << 1) ^ p.polynomial } else { reg << 1 };
             }
         }
-        reg ^ XOR_OUT
+        reg ^ p.xor_out
     }
 
     #[test]
@@ -101,7 +131,7 @@ mod tests {
         let data = b"The quick brown fox jumps over the lazy dog";
         for split in 0..=data.len() {
             let (a, b) = data.split_at(split);
-            let mut crc = Crc8J1850::default();
+            let mut crc = Crc8::SAE_J1850.start();
             crc.update(a);
             crc.update(&[]);
             crc.update(b);
@@ -112,11 +142,28 @@ mod tests {
     #[test]
     fn table_matches_bitwise_definition() {
         let mut data = Vec::new();
-        for i in 0..=255u8 {
-            data.push(i.wrapping_mul(37) ^ 0x5A);
-            assert_eq!(crc8_sae_j1850(&data), bitwise(&data));
-            assert_eq!(crc8_sae_j1850(&[i]), bitwise(&[i]));
+        for crc in [
+            Crc8::SAE_J1850,
+            Crc8::AUTOSAR_P1,
+            Crc8::H2F,
+            Crc8::new(Crc8Params { polynomial: 0x07, init: 0x5A, xor_out: 0x33 }),
+        ] {
+            data.clear();
+            for i in 0..=255u8 {
+                data.push(i.wrapping_mul(37) ^ 0x5A);
+                assert_eq!(crc.checksum(&data), bitwise(crc.params(), &data), "{crc:?}");
+                assert_eq!(crc.checksum(&[i]), bitwise(crc.params(), &[i]), "{crc:?}");
+            }
         }
+    }
+
+    #[test]
+    fn catalogue_check_values() {
+        // The CRC catalogue's CRC-8/AUTOSAR check value is 0xDF; the J1850 polynomial with
+        // zero initial value and final XOR gives 0x37 (crccheck 1.3.1: `Crc8Base` with poly
+        // 0x1D, init 0, xor 0, no reflection).
+        assert_eq!(Crc8::H2F.checksum(b"123456789"), 0xDF);
+        assert_eq!(Crc8::AUTOSAR_P1.checksum(b"123456789"), 0x37);
     }
 
     // @generated by tests/data/gen_crc_vectors.py (crccheck 1.3.1)

@@ -152,6 +152,10 @@ pub struct MessageDef {
     pub id: CanId,
     /// Payload length in bytes (DLC as a byte count).
     pub len: usize,
+    /// Sent as a CAN FD frame (the DBC's `VFrameFormat` says so, or more than 8 bytes).
+    pub fd: bool,
+    /// CAN FD with bit-rate switching (the DBC's `CANFD_BRS`, on by default).
+    pub brs: bool,
     /// Transmitting node, when the DBC names one.
     pub transmitter: Option<String>,
     /// `GenMsgCycleTime` attribute, when present and non-zero.
@@ -171,14 +175,14 @@ impl MessageDef {
     pub fn signal(&self, name: &str) -> Option<&SignalDef> {
         self.signals.iter().find(|s| s.name == name)
     }
-    /// An all-zero frame with this message's identifier and length.
+    /// An all-zero frame with this message's identifier, length and frame format.
     ///
     /// # Panics
     /// Only for a hand-built definition whose `id` or `len` no frame can have; the
     /// DBC loader rejects such messages.
     pub fn new_frame(&self) -> Frame {
         match Frame::zeroed(self.id, self.len) {
-            Ok(frame) => frame,
+            Ok(frame) => frame.with_fd(self.fd, self.brs),
             Err(e) => panic!("message {}: {e}", self.name),
         }
     }
@@ -492,6 +496,8 @@ mod tests {
             name: "BAD".into(),
             id: CanId::Standard(0x100),
             len: 9,
+            fd: false,
+            brs: false,
             transmitter: None,
             cycle_time_ms: None,
             signals: vec![],

@@ -1,25 +1,47 @@
-//! End-to-end protection of a message: a 4-bit (or wider) alive counter and a CRC-8
-//! SAE J1850 over the data ID and the payload.
+//! End-to-end protection of a message in the style of AUTOSAR E2E profile 1: an alive
+//! counter and an 8-bit CRC over the data ID and the payload.
 //!
-//! The CRC covers, in this order: the data ID (16 bits, low byte first; by default
-//! the CAN identifier's low 16 bits), then every payload byte except the CRC's own
-//! byte, in increasing byte index. A message is E2E-protected when its DBC
-//! definition has an unsigned signal named `Counter` and an 8-bit, byte-aligned
-//! unsigned signal named `CRC`.
+//! The CRC covers, in this order: the data ID bytes the [`DataIdMode`] selects (by default
+//! both, low byte first; the reference protocol's data ID is the CAN identifier's low 16
+//! bits), then every payload byte except the CRC's own byte, in increasing byte index. The
+//! CRC's polynomial, initial value and final XOR are configurable ([`Crc8`]); the reference
+//! protocol uses CRC-8 SAE J1850 (0x1D, 0xFF, 0xFF) and a counter that uses all its bits, and
+//! AUTOSAR profile 1 uses the J1850 polynomial with 0x00/0x00 and a 4-bit counter 0..=14.
+//! A message of a DBC loaded alone is E2E-protected when it has an unsigned signal named
+//! `Counter` and an 8-bit, byte-aligned unsigned signal named `CRC` (the reference
+//! protocol's convention); [`E2eLayout`] builds any other definition.
 //!
-//! Receiving: a frame is accepted when its CRC is right and its counter has moved
-//! forward by 1..=`max_delta` (modulo the counter range) since the last frame
-//! whose CRC was right. A repeated counter is rejected and leaves the state as it
-//! was; a jump beyond `max_delta` is rejected but resynchronises on the new value,
-//! so that a peer that restarted is accepted again from its next frame on. The
-//! first frame after start (or after [`E2eReceiver::reset`]) is accepted with any counter.
+//! Receiving: a frame is accepted when its CRC is right (and, in nibble mode, the data ID
+//! nibble it carries is ours), its counter is a valid value, and the counter has moved
+//! forward by 1..=`max_delta` (modulo the counter range) since the last frame whose CRC was
+//! right. A repeated counter is rejected and leaves the state as it was; a jump beyond
+//! `max_delta` is rejected but resynchronises on the new value, so that a peer that
+//! restarted is accepted again from its next frame on. The first frame after start (or after
+//! [`E2eReceiver::reset`]) is accepted with any counter.
 
 use thiserror::Error;
 
-use crate::crc::Crc8J1850;
+use crate::crc::Crc8;
+use crate::dbc::ByteOrder;
 use crate::{Frame, MessageDef, SignalDef};
 
-/// Where a message's counter and CRC live (indices into [`MessageDef::signals`]).
+/// Which bytes of the 16-bit data ID the CRC covers (AUTOSAR E2E profile 1's `DataIDMode`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum DataIdMode {
+    /// Both bytes, low byte first (profile 1 variant 1A; the reference protocol).
+    #[default]
+    Both,
+    /// The low byte for an even counter, the high byte for an odd one (variant 1B).
+    Alternating,
+    /// The low byte only (8-bit data IDs).
+    Low,
+    /// The low byte and a zero byte in the CRC; the high byte's low nibble travels in a
+    /// 4-bit signal of the frame (variant 1C: 12-bit data IDs).
+    Nibble,
+}
+
+/// Where a message's counter and CRC live (indices into [`MessageDef::signals`]) and how
+/// the CRC is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct E2eDef {
     /// Index of the alive-counter signal.
@@ -30,8 +52,15 @@ pub struct E2eDef {
     pub crc_byte: usize,
     /// The 16-bit data ID fed to the CRC first.
     pub data_id: u16,
-    /// Number of counter values: 2^(counter signal size).
+    /// Which data ID bytes the CRC covers.
+    pub data_id_mode: DataIdMode,
+    /// In [`DataIdMode::Nibble`]: index of the 4-bit signal carrying the data ID's bits 8..12.
+    pub data_id_nibble_signal: Option<usize>,
+    /// Number of counter values: the counter runs 0..counter_modulus and wraps; a received
+    /// value at or above it is invalid (profile 1: 15, so that 0xF is never sent).
     pub counter_modulus: u16,
+    /// The CRC.
+    pub crc: Crc8,
 }
 
 /// Why a protected frame was rejected.
@@ -45,6 +74,17 @@ pub enum E2eError {
         /// CRC carried by the frame.
         found: u8,
     },
+    /// The data ID nibble in the frame is not ours (a frame meant for another receiver).
+    #[error("data ID nibble {found:#x} where {expected:#x} is expected")]
+    WrongDataId {
+        /// Our data ID's bits 8..12.
+        expected: u8,
+        /// What the frame carries.
+        found: u8,
+    },
+    /// A counter value the sender never sends (profile 1: 15).
+    #[error("alive counter {0} is outside the counter range")]
+    InvalidCounter(u16),
     /// Same counter as the previous accepted frame (a repeated or frozen sender).
     #[error("repeated alive counter {0}")]
     RepeatedCounter(u16),
@@ -58,12 +98,116 @@ pub enum E2eError {
     },
 }
 
+/// Widest alive counter: its values must fit [`E2eDef::counter_modulus`] (a u16).
+const MAX_COUNTER_BITS: u8 = 15;
+
+/// How a message is protected, by signal name: what a mapping file or the reference
+/// protocol's naming convention says, before it is checked against the message.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct E2eLayout<'a> {
+    /// Name of the alive-counter signal.
+    pub counter: &'a str,
+    /// Name of the CRC signal.
+    pub crc: &'a str,
+    /// The data ID.
+    pub data_id: u16,
+    /// Which data ID bytes the CRC covers.
+    pub data_id_mode: DataIdMode,
+    /// Name of the nibble signal ([`DataIdMode::Nibble`] only).
+    pub data_id_nibble: Option<&'a str>,
+    /// Counter values; None: every value the counter signal can hold.
+    pub counter_modulus: Option<u16>,
+    /// The CRC.
+    pub crc_algorithm: Crc8,
+}
+
+impl E2eLayout<'_> {
+    /// Check the layout against `message` and resolve its signals; the error says what is wrong.
+    pub fn resolve(&self, message: &MessageDef) -> Result<E2eDef, String> {
+        let find = |name: &str| {
+            message.signal_index(name).ok_or_else(|| format!("E2E signal {name} is not a signal of the message"))
+        };
+        let (counter_signal, crc_signal) = (find(self.counter)?, find(self.crc)?);
+        let (counter, crc) = (&message.signals[counter_signal], &message.signals[crc_signal]);
+        if counter_signal == crc_signal {
+            return Err(format!("E2E counter and CRC are the same signal {}", self.counter));
+        }
+        if counter.signed {
+            return Err(format!("E2E signal {} (the counter) must be unsigned", self.counter));
+        }
+        if counter.size > MAX_COUNTER_BITS {
+            return Err(format!(
+                "E2E signal {} (the counter) has {} bits; at most {MAX_COUNTER_BITS} are supported",
+                self.counter, counter.size
+            ));
+        }
+        let counter_values = 1u16 << counter.size;
+        let counter_modulus = self.counter_modulus.unwrap_or(counter_values);
+        if !(2..=counter_values).contains(&counter_modulus) {
+            return Err(format!(
+                "E2E counter range of {counter_modulus} values does not fit signal {} ({} bits: 2..={counter_values})",
+                self.counter, counter.size
+            ));
+        }
+        if crc.signed || crc.size != 8 {
+            return Err(format!("E2E signal {} (the CRC) must be an unsigned 8-bit signal", self.crc));
+        }
+        let aligned_bit = match crc.byte_order {
+            ByteOrder::Intel => 0,    // start bit = LSB = bit 0 of its byte
+            ByteOrder::Motorola => 7, // start bit = MSB = bit 7 of its byte
+        };
+        if crc.start_bit % 8 != aligned_bit {
+            return Err(format!(
+                "E2E signal {} (the CRC, start bit {}) must fill exactly one byte",
+                self.crc, crc.start_bit
+            ));
+        }
+        let data_id_nibble_signal = match (self.data_id_mode, self.data_id_nibble) {
+            (DataIdMode::Nibble, Some(name)) => {
+                let index = find(name)?;
+                let s = &message.signals[index];
+                if s.signed || s.size != 4 || index == counter_signal || index == crc_signal {
+                    return Err(format!("E2E data ID nibble {name} must be its own unsigned 4-bit signal"));
+                }
+                if self.data_id >> 12 != 0 {
+                    return Err(format!(
+                        "data ID {:#06x} does not fit nibble mode (12 bits: the low byte and one nibble)",
+                        self.data_id
+                    ));
+                }
+                Some(index)
+            }
+            (DataIdMode::Nibble, None) => return Err("nibble mode needs the data ID nibble's signal".into()),
+            (_, Some(name)) => return Err(format!("a data ID nibble signal ({name}) needs data ID mode \"nibble\"")),
+            (_, None) => None,
+        };
+        Ok(E2eDef {
+            counter_signal,
+            crc_signal,
+            crc_byte: usize::from(crc.start_bit / 8),
+            data_id: self.data_id,
+            data_id_mode: self.data_id_mode,
+            data_id_nibble_signal,
+            counter_modulus,
+            crc: self.crc_algorithm,
+        })
+    }
+}
+
 impl E2eDef {
-    /// The CRC of the frame's contents as this definition computes it.
-    pub fn compute_crc(&self, frame: &Frame) -> u8 {
+    /// The CRC of the frame's contents for a frame carrying `counter` (the alternating data
+    /// ID mode depends on it).
+    pub fn compute_crc(&self, frame: &Frame, counter: u16) -> u8 {
         let data = frame.data();
-        let mut crc = Crc8J1850::new();
-        crc.update(&self.data_id.to_le_bytes());
+        let [low, high] = self.data_id.to_le_bytes();
+        let mut crc = self.crc.start();
+        match self.data_id_mode {
+            DataIdMode::Both => crc.update(&[low, high]),
+            DataIdMode::Alternating if counter % 2 == 1 => crc.update(&[high]),
+            DataIdMode::Alternating | DataIdMode::Low => crc.update(&[low]),
+            // The high byte's nibble is in the payload; its place in the CRC is a zero byte.
+            DataIdMode::Nibble => crc.update(&[low, 0]),
+        }
         match (data.get(..self.crc_byte), data.get(self.crc_byte.saturating_add(1)..)) {
             (Some(before), Some(after)) => {
                 crc.update(before);
@@ -73,6 +217,11 @@ impl E2eDef {
             _ => crc.update(data),
         }
         crc.finish()
+    }
+
+    /// The data ID bits a nibble-mode frame carries (bits 8..12).
+    fn nibble(&self) -> u8 {
+        ((self.data_id >> 8) & 0xF) as u8
     }
 
     /// The counter and CRC signal definitions, or None when the indices do not
@@ -113,16 +262,26 @@ impl E2eReceiver {
             return Ok(());
         };
         let data = frame.data();
-        let expected = e2e.compute_crc(frame);
+        // At most 15 bits (checked at load), so it fits.
+        let raw_counter = counter_signal.decode_raw(data) as u16;
+        let expected = e2e.compute_crc(frame, raw_counter);
         // An 8-bit signal, so the raw value fits.
         let found = crc_signal.decode_raw(data) as u8;
         if found != expected {
             return Err(E2eError::BadCrc { expected, found });
         }
+        if let Some(nibble) = e2e.data_id_nibble_signal.and_then(|i| message.signals.get(i)) {
+            // A 4-bit signal, so the raw value fits.
+            let found = nibble.decode_raw(data) as u8;
+            if found != e2e.nibble() {
+                return Err(E2eError::WrongDataId { expected: e2e.nibble(), found });
+            }
+        }
         let modulus = e2e.modulus();
-        // Reduced modulo a u16 modulus, so it fits.
-        let counter = (counter_signal.decode_raw(data) % u64::from(modulus)) as u16;
-        self.step(counter, modulus)
+        if u32::from(raw_counter) >= modulus {
+            return Err(E2eError::InvalidCounter(raw_counter));
+        }
+        self.step(raw_counter, modulus)
     }
 
     /// Counter bookkeeping for a frame whose CRC was right.
@@ -154,8 +313,9 @@ pub struct E2eSender {
 }
 
 impl E2eSender {
-    /// Write the counter and the CRC into `frame` (after all other signals were
-    /// encoded), then advance the counter. No-op for a message without E2E.
+    /// Write the counter, the data ID nibble (nibble mode) and the CRC into `frame` (after
+    /// all other signals were encoded), then advance the counter. No-op for a message
+    /// without E2E.
     pub fn seal(&mut self, message: &MessageDef, frame: &mut Frame) {
         let Some(e2e) = message.e2e else {
             return;
@@ -166,7 +326,11 @@ impl E2eSender {
         let modulus = e2e.modulus();
         let counter = u32::from(self.next_counter) % modulus;
         counter_signal.encode_raw(frame.data_mut(), u64::from(counter));
-        let crc = e2e.compute_crc(frame);
+        if let Some(nibble) = e2e.data_id_nibble_signal.and_then(|i| message.signals.get(i)) {
+            nibble.encode_raw(frame.data_mut(), u64::from(e2e.nibble()));
+        }
+        // counter < modulus <= 2^16.
+        let crc = e2e.compute_crc(frame, counter as u16);
         crc_signal.encode_raw(frame.data_mut(), u64::from(crc));
         // counter + 1 <= modulus <= 2^16, reduced below 2^16.
         self.next_counter = ((counter + 1) % modulus) as u16;
@@ -217,10 +381,10 @@ mod tests {
         assert_eq!(frame.data(), &TVC_CMD_SEALED);
         assert_eq!(sender.next_counter, 4);
         let e2e = cmd(&db).e2e.expect("protected");
-        assert_eq!(e2e.compute_crc(&frame), 0x84);
+        assert_eq!(e2e.compute_crc(&frame, 3), 0x84);
         // The CRC covers the data ID: the same payload under another ID differs.
         let other = E2eDef { data_id: 0x0001, ..e2e };
-        assert_ne!(other.compute_crc(&frame), 0x84);
+        assert_ne!(other.compute_crc(&frame, 3), 0x84);
     }
 
     #[test]
@@ -253,7 +417,7 @@ mod tests {
             let mut bad = good;
             bad.data_mut()[bit / 8] ^= 1 << (bit % 8);
             let found = bad.data()[7];
-            let expected = m.e2e.expect("protected").compute_crc(&bad);
+            let expected = m.e2e.expect("protected").compute_crc(&bad, 6);
             assert_eq!(receiver.check(m, &bad), Err(E2eError::BadCrc { expected, found }), "bit {bit}");
         }
         // The bad frames did not move the counter: 6 is still one step on from 5.
@@ -354,7 +518,7 @@ mod tests {
         for len in 0..=7 {
             let mut frame = Frame::zeroed(m.id, len).expect("frame");
             E2eSender::default().seal(m, &mut frame);
-            let _ = e2e.compute_crc(&frame);
+            let _ = e2e.compute_crc(&frame, 0);
             let _ = receiver.check(m, &frame);
         }
     }

@@ -75,6 +75,10 @@ pub(crate) fn check_len(len: usize) -> Result<(), FrameError> {
 pub struct Frame {
     id: CanId,
     len: u8,
+    /// CAN FD format (any frame over 8 bytes is, and a short one may be).
+    fd: bool,
+    /// CAN FD bit-rate switch.
+    brs: bool,
     data: [u8; MAX_DATA_LEN],
 }
 
@@ -93,6 +97,8 @@ impl Frame {
             id,
             // check_len guarantees len <= 64.
             len: len as u8,
+            fd: len > 8,
+            brs: false,
             data: [0; MAX_DATA_LEN],
         })
     }
@@ -117,9 +123,21 @@ impl Frame {
         let len = self.len();
         &mut self.data[..len]
     }
-    /// True when the payload is longer than 8 bytes (needs CAN FD).
+    /// True for a CAN FD frame: set with [`with_fd`](Self::with_fd), and always when the
+    /// payload is longer than 8 bytes.
     pub fn is_fd(&self) -> bool {
-        self.len > 8
+        self.fd || self.len > 8
+    }
+    /// True for a CAN FD frame sent with bit-rate switching.
+    pub fn is_brs(&self) -> bool {
+        self.is_fd() && self.brs
+    }
+    /// The same frame as a CAN FD frame (`fd`; a payload over 8 bytes stays FD anyway), with
+    /// or without bit-rate switching.
+    pub fn with_fd(mut self, fd: bool, brs: bool) -> Frame {
+        self.fd = fd || self.len > 8;
+        self.brs = self.fd && brs;
+        self
     }
 }
 

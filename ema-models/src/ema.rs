@@ -7,7 +7,7 @@
 //! actual force.
 
 use crate::controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
-use crate::motor::{Motor, MotorModel, ShaftState};
+use crate::motor::{Motor, MotorModel, Phase, ShaftState};
 use crate::params::{EmaParams, ParamError};
 use crate::pde::{DriveOutput, PdeModel, PowerDrive};
 use crate::transmission::{Coupling, Transmission, TransmissionModel};
@@ -41,7 +41,8 @@ pub struct EmaOutputs {
     pub electrical_power_w: f64,
     /// Power dissipated in the transmission, W.
     pub transmission_loss_w: f64,
-    /// Motor losses: copper, and at level 3 also core, friction and magnet losses, W.
+    /// Motor losses: copper, at level 3 also core, friction and magnet losses, and in the
+    /// step an opening phase interrupts a current, that current's magnetic energy, W.
     pub motor_loss_w: f64,
     /// A controller limit was active.
     pub limited: bool,
@@ -87,6 +88,11 @@ pub struct LineFaults {
     /// The motor's terminals shorted (bridge off, windings closed on themselves): the
     /// back-EMF drives short-circuit currents that brake (dq motors, levels 2–3).
     pub winding_short: bool,
+    /// One motor phase open (its terminal disconnected): the two healthy phases carry the
+    /// same current in series, whatever the drive applies (dq motors, levels 2–3; see
+    /// [`crate::motor::PmsmDq::set_open_phase`]). With `winding_short` too, the shorted
+    /// terminals close the healthy phases' loop on itself.
+    pub open_phase: Option<Phase>,
 }
 
 impl Ema {
@@ -141,6 +147,9 @@ impl Ema {
     pub fn set_line_faults(&mut self, faults: LineFaults) {
         if faults.extra_backlash_m != self.faults.extra_backlash_m {
             self.transmission.set_extra_backlash(faults.extra_backlash_m);
+        }
+        if faults.open_phase != self.faults.open_phase {
+            self.motor.set_open_phase(faults.open_phase);
         }
         self.faults = faults;
     }
@@ -224,7 +233,7 @@ impl Ema {
         self.out.phase_currents_a = i;
         self.out.motor_current_a = ((i[0] * i[0] + i[1] * i[1] + i[2] * i[2]) / 1.5).sqrt();
         self.out.electrical_power_w = motor.electrical_power_w;
-        self.out.motor_loss_w = motor.copper_loss_w + motor.iron_friction_magnet_loss_w;
+        self.out.motor_loss_w = motor.copper_loss_w + motor.iron_friction_magnet_loss_w + motor.fault_loss_w;
         self.out.limited = control.limited;
         self.out.transmission_loss_w = self.coupling.loss_power_w;
         self.apply_line_faults(load, dt);
@@ -757,6 +766,11 @@ mod tests {
     }
 
     fn dq_chain_energy_balance(p: &EmaParams) {
+        dq_chain_energy_balance_with_faults(p, |_| LineFaults::default());
+    }
+
+    /// [`dq_chain_energy_balance`] with the line faults of step `i` given by `faults(i)`.
+    fn dq_chain_energy_balance_with_faults(p: &EmaParams, faults: impl Fn(usize) -> LineFaults) {
         let load_mass = 150.0;
         let moved = load_mass + 2.0;
         let mut ema = Ema::new(p, load_mass).unwrap();
@@ -767,6 +781,7 @@ mod tests {
         let (mut electrical_in, mut losses) = (0.0, 0.0);
         for i in 0..400_000 {
             let cmd = if i < 200_000 { 0.005 } else { -0.003 };
+            ema.set_line_faults(faults(i));
             step_on_mass(&mut ema, &mut load, load_mass, cmd, dt);
             let out = ema.outputs();
             electrical_in += out.electrical_power_w * dt;
@@ -783,6 +798,79 @@ mod tests {
             residual.abs() < 0.005 * electrical_in.abs().max(losses),
             "in {electrical_in} J, stored {stored} J, losses {losses} J"
         );
+    }
+
+    /// Phase b open from 50 ms to 150 ms of a doublet: the open phase carries exactly no
+    /// current and the other two exactly opposite ones in every step, at each drive level
+    /// that feeds phase voltages (PDE 3 on motor 2 and 3, PDE 4 switching at 20 kHz, and the
+    /// ideal dq→abc path a `drive_voltage` board uses), the loop still carries current and
+    /// the motor torque; once reconnected, phase b carries current again.
+    #[test]
+    fn an_open_phase_carries_no_current_at_every_voltage_fed_drive_level() {
+        let mut level_3 = electric(1);
+        level_3.motor.level = 3;
+        level_3.motor.losses = Some(crate::motor::tests::losses());
+        let mut pwm = level_3.clone();
+        pwm.pde.level = 4;
+        pwm.pde.carrier_frequency_hz = Some(20e3);
+        pwm.pde.dead_time_s = Some(1e-6);
+        let cases = [
+            ("PDE 3 / motor 2", electric(1), false),
+            ("PDE 3 / motor 3", level_3, false),
+            ("PDE 4", pwm, false),
+            ("dq voltage demand", electric(1), true),
+        ];
+        for (name, p, voltage_fed) in cases {
+            let dt = 1e-6;
+            let mut ema = Ema::new(&p, 150.0).unwrap();
+            let mut load = StrokeState::default();
+            ema.reset_to(load);
+            let (open_from, open_to, end) = (50_000, 150_000, 200_000);
+            let (mut loop_peak, mut torque_peak, mut b_after) = (0.0f64, 0.0f64, 0.0f64);
+            for k in 0..end {
+                let open = (open_from..open_to).contains(&k);
+                ema.set_line_faults(LineFaults { open_phase: open.then_some(Phase::B), ..LineFaults::default() });
+                let cmd = if k < 100_000 { 0.003 } else { -0.002 };
+                if voltage_fed {
+                    // The board's q voltage steps, so the rotor never settles at its no-load speed.
+                    ema.set_external_voltage_demand(Some([0.0, [20.0, 40.0, -10.0][k * 3 / end]]));
+                }
+                step_on_mass(&mut ema, &mut load, 150.0, cmd, dt);
+                let out = ema.outputs();
+                let i = out.phase_currents_a;
+                if open {
+                    assert_eq!(i[1], 0.0, "{name}, step {k}: {i:?}");
+                    assert_eq!(i[0], -i[2], "{name}, step {k}: {i:?}");
+                    loop_peak = loop_peak.max(i[0].abs());
+                    torque_peak = torque_peak.max(out.motor_torque_n_m.abs());
+                } else if k >= open_to {
+                    b_after = b_after.max(i[1].abs());
+                }
+            }
+            assert!(loop_peak > 1.0 && torque_peak > 0.2, "{name}: loop {loop_peak} A, torque {torque_peak} N·m");
+            assert!(b_after > 1.0, "{name}: phase b after reconnecting {b_after} A");
+        }
+    }
+
+    /// The energy balance of `the_dq_chain_closes_its_energy_balance` and of the PWM chain
+    /// (motor 3, transmission 6) with phase a open from 0.1 s to 0.3 s of the doublet: the
+    /// loop's terminal energy, copper and core loss, the magnetic energy of the loop and the
+    /// current interrupted at the opening (booked as the fault's loss) still balance within 0.5%.
+    #[test]
+    fn the_dq_and_pwm_chains_close_their_energy_balance_with_a_phase_open() {
+        let mut p = electric(6);
+        p.motor.level = 3;
+        p.motor.losses = Some(crate::motor::tests::losses());
+        let mut pwm = p.clone();
+        pwm.pde.level = 4;
+        pwm.pde.carrier_frequency_hz = Some(20e3);
+        pwm.pde.dead_time_s = Some(1e-6);
+        for p in [p, pwm] {
+            dq_chain_energy_balance_with_faults(&p, |i| LineFaults {
+                open_phase: (100_000..300_000).contains(&i).then_some(Phase::A),
+                ..LineFaults::default()
+            });
+        }
     }
 
     /// With i_d held at zero by the drive, the torque is 1.5·p·ψ_m·|i|: the reported current

@@ -25,7 +25,7 @@ pub mod transmission;
 
 pub use controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
 pub use ema::{Ema, EmaOutputs, LineFaults};
-pub use motor::{Motor, MotorModel, MotorOutput, ShaftState};
+pub use motor::{Motor, MotorModel, MotorOutput, Phase, ShaftState};
 pub use params::{ControllerParams, EmaParams, MotorParams, ParamError, PdeParams, TransmissionParams};
 pub use pde::{DriveOutput, PdeModel, PowerDrive};
 pub use transmission::{Transmission, TransmissionModel};

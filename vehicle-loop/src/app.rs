@@ -18,8 +18,9 @@ use hil_core::{
 use serde_json::json;
 use thiserror::Error;
 
-use crate::bench::{Mechanics, Tracking, TvcBench};
+use crate::bench::{BusProtocol, Mechanics, Tracking, TvcBench};
 use crate::config::{BenchConfig, ClockKind, ConfigError};
+use crate::mapping::{MappedProtocol, MappingContext, MappingFile};
 use crate::protocol::{BenchProtocol, ProtocolError, RxCounters};
 use crate::stand::TestStand;
 use crate::standin::{self, StandinReport};
@@ -260,10 +261,28 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
     })
 }
 
+/// The bus protocol: the reference protocol's names in the DBC, or the configured mapping.
+fn build_protocol(plan: &RunPlan) -> Result<BusProtocol, AppError> {
+    let c = &plan.config;
+    let Some(path) = &c.bus.mapping else {
+        let protocol = BenchProtocol::new(plan.database.clone(), c.loop_.period_s, c.bus.max_counter_jump)
+            .map_err(|source| AppError::Protocol { path: plan.dbc_name.clone(), source })?;
+        return Ok(protocol.into());
+    };
+    let mapping = MappingFile::from_file(path)?;
+    let file = path.display().to_string();
+    let ctx = MappingContext {
+        period_s: c.loop_.period_s,
+        max_counter_jump: c.bus.max_counter_jump,
+        has_vehicle: c.vehicle.is_some(),
+        file: &file,
+    };
+    Ok(MappedProtocol::new(plan.database.clone(), &mapping, ctx)?.into())
+}
+
 fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
     let c = &plan.config;
-    let protocol = BenchProtocol::new(plan.database.clone(), c.loop_.period_s, c.bus.max_counter_jump)
-        .map_err(|source| AppError::Protocol { path: plan.dbc_name.clone(), source })?;
+    let protocol = build_protocol(plan)?;
     let config_error = |e: ema_models::ParamError| {
         AppError::Config(ConfigError::Key { file: plan.config_name.clone(), key: e.field, reason: e.reason })
     };
@@ -370,7 +389,26 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         }
         _ => None,
     };
-    let (execution, standin) = if plan.iface == "loopback" {
+    let (execution, standin) = if plan.iface == "loopback" && plan.config.bus.mapping.is_some() {
+        // The stand-in speaks the reference protocol only: a user protocol on loopback runs
+        // with a silent peer that takes the frames (they are in can.log).
+        if plan.clock == ClockKind::Stepped {
+            return Err(AppError::Usage(
+                "a stepped run of a user protocol (bus.mapping) needs its board on a CAN interface \
+                 (--bus vcan0): the loopback stand-in speaks the reference protocol only"
+                    .into(),
+            ));
+        }
+        let (sim_end, peer_end) = LoopbackBus::pair(4096);
+        let done = AtomicBool::new(false);
+        let execution = std::thread::scope(|scope| {
+            scope.spawn(|| drain(peer_end, &done));
+            let execution = execute(sim_end, clock, log, &mut bench, limits, &plan, show_progress);
+            done.store(true, Ordering::Relaxed);
+            execution
+        })?;
+        (execution, None)
+    } else if plan.iface == "loopback" {
         let (sim_end, peer_end) = LoopbackBus::pair(4096);
         let stepped = plan.clock == ClockKind::Stepped;
         // Unbounded runs get a stepped stand-in that goes on until the simulator stops.
@@ -389,6 +427,14 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         (execution, standin)
     } else {
         let bus = SocketCanBus::open(&plan.iface)?;
+        if let (false, Some(message)) = (bus.fd_capable(), bench.protocol().fd_message()) {
+            return Err(AppError::Usage(format!(
+                "interface {} carries classic CAN only (MTU 16), but message {message} is CAN FD; \
+                 give it the CAN FD MTU: `ip link set {} down; ip link set {} mtu 72 up` (vcan) or \
+                 vcan-setup/can-up.sh with a data bit rate (a real controller)",
+                plan.iface, plan.iface, plan.iface
+            )));
+        }
         (execute(bus, clock, log, &mut bench, limits, &plan, show_progress)?, None)
     };
     if let Some(writer) = writer {
@@ -502,6 +548,14 @@ const LOOP_STACK_BYTES: usize = 8 << 20;
 
 /// Run the loop on its own thread (real-time setup applies to it alone) while this thread
 /// shows progress; the log producer is dropped at the end so the writer can finish.
+/// Take and drop every frame sent to `bus` until `done`.
+fn drain(mut bus: LoopbackBus, done: &AtomicBool) {
+    while !done.load(Ordering::Relaxed) {
+        while let Ok(Some(_)) = bus.try_recv() {}
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
 fn execute<B: Bus + Send>(
     bus: B,
     clock: ClockMode,
@@ -513,10 +567,7 @@ fn execute<B: Bus + Send>(
 ) -> Result<Execution, AppError> {
     let c = &plan.config;
     let progress = Arc::new(AtomicU64::new(0));
-    let periodic_rx = ["SYNC", "TVC_CMD"]
-        .iter()
-        .filter_map(|name| plan.database.message(name).map(|m| (m.id, m.name.clone())))
-        .collect();
+    let periodic_rx = bench.protocol().periodic_rx();
     let options = RunnerOptions {
         overrun_policy: plan.overrun_policy,
         busy_wait: Duration::from_micros(plan.rt_request.busy_wait_us),

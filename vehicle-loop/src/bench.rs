@@ -14,7 +14,8 @@ use ema_models::sensor::Sensor;
 
 use crate::config::{CutPoint, SafeAction, WatchdogConfig};
 use crate::faults::{FaultSet, SensorFault};
-use crate::protocol::{BenchProtocol, BoardMeasurements, EmaStatus, Inbound, TvcCommand, VehicleTelemetry};
+use crate::mapping::{EmaSignals, MappedProtocol, SimSignals};
+use crate::protocol::{BenchProtocol, BoardMeasurements, EmaStatus, Inbound, RxCounters, TvcCommand, VehicleTelemetry};
 use crate::stand::{angles_from_strokes, strokes_from_angles, ActuatorGeometry, TestStand};
 use crate::vehicle::{Vehicle, VehicleOutputs};
 use ema_models::{Ema, EmaOutputs};
@@ -179,10 +180,76 @@ pub struct Tracking {
     pub yaw_max_deg: f64,
 }
 
+/// How the bench talks on the bus: the reference protocol (`tvc_bench.dbc`, or a DBC with
+/// its names), or a user protocol (any DBC and a mapping).
+#[derive(Debug)]
+#[allow(clippy::large_enum_variant)] // one per bench, built once, never moved in the loop
+pub enum BusProtocol {
+    /// The reference protocol's messages, looked up by name.
+    Reference(BenchProtocol),
+    /// A DBC and a mapping file.
+    Mapped(MappedProtocol),
+}
+
+impl From<BenchProtocol> for BusProtocol {
+    fn from(p: BenchProtocol) -> Self {
+        BusProtocol::Reference(p)
+    }
+}
+
+impl From<MappedProtocol> for BusProtocol {
+    fn from(p: MappedProtocol) -> Self {
+        BusProtocol::Mapped(p)
+    }
+}
+
+impl BusProtocol {
+    /// Receive counters.
+    pub fn counters(&self) -> RxCounters {
+        match self {
+            BusProtocol::Reference(p) => p.counters(),
+            BusProtocol::Mapped(p) => p.counters(),
+        }
+    }
+    /// Sent values clamped to their DBC range so far.
+    pub fn tx_clamped(&self) -> u64 {
+        match self {
+            BusProtocol::Reference(p) => p.tx_clamped(),
+            BusProtocol::Mapped(p) => p.tx_clamped(),
+        }
+    }
+    /// The DBC in use.
+    pub fn database(&self) -> &can_protocol::Database {
+        match self {
+            BusProtocol::Reference(p) => p.database(),
+            BusProtocol::Mapped(p) => p.database(),
+        }
+    }
+    /// A message the bench sends or receives as CAN FD, if any (the interface must carry FD).
+    pub fn fd_message(&self) -> Option<&str> {
+        match self {
+            BusProtocol::Reference(p) => p.database().messages.iter().find(|m| m.fd).map(|m| m.name.as_str()),
+            BusProtocol::Mapped(p) => p.fd_message(),
+        }
+    }
+    /// The received messages whose arrival period the runner records: SYNC and TVC_CMD of
+    /// the reference protocol, every received message of a mapping.
+    pub fn periodic_rx(&self) -> Vec<(can_protocol::CanId, String)> {
+        match self {
+            BusProtocol::Reference(p) => ["SYNC", "TVC_CMD"]
+                .iter()
+                .filter_map(|name| p.database().message(name).map(|m| (m.id, m.name.clone())))
+                .collect(),
+            BusProtocol::Mapped(p) => p.received_messages().map(|m| (m.id, m.name.clone())).collect(),
+        }
+    }
+}
+
 /// The engine on its stand, wired to the bench protocol.
 #[derive(Debug)]
 pub struct TvcBench {
-    protocol: BenchProtocol,
+    protocol: BusProtocol,
+    period_s: f64,
     stand: Mechanics,
     gimbal_limit_deg: f64,
     command: TvcCommand,
@@ -256,9 +323,16 @@ pub const SIGNAL_NAMES: [&str; 18] = [
 
 impl TvcBench {
     /// A bench at rest with a zero command.
-    pub fn new(protocol: BenchProtocol, stand: Mechanics, gimbal_limit_deg: f64, period_s: f64, substeps: u32) -> Self {
+    pub fn new(
+        protocol: impl Into<BusProtocol>,
+        stand: Mechanics,
+        gimbal_limit_deg: f64,
+        period_s: f64,
+        substeps: u32,
+    ) -> Self {
         TvcBench {
-            protocol,
+            protocol: protocol.into(),
+            period_s,
             stand,
             gimbal_limit_deg,
             command: TvcCommand::default(),
@@ -368,7 +442,7 @@ impl TvcBench {
     }
 
     /// The protocol binding (counters, DBC).
-    pub fn protocol(&self) -> &BenchProtocol {
+    pub fn protocol(&self) -> &BusProtocol {
         &self.protocol
     }
 
@@ -414,38 +488,125 @@ impl TvcBench {
             force_n: o.force_n,
         }
     }
-}
 
-impl BenchSystem for TvcBench {
-    fn on_frame(&mut self, rx: &RxFrame) -> FrameKind {
-        let (kind, inbound) = self.protocol.receive(rx);
+    /// Everything a mapped message may carry, at the end of `cycle`.
+    fn sim_signals(&self, cycle: u64, loop_status: &LoopStatus) -> SimSignals {
+        let ema = |k: usize| {
+            let o = self.stand.ema_outputs(k);
+            EmaSignals {
+                stroke_m: self.measured_strokes_m[k],
+                stroke_rate_m_s: o.stroke_rate_m_s,
+                motor_angle_rad: o.motor_angle_rad,
+                motor_speed_rad_s: o.motor_speed_rad_s,
+                motor_torque_n_m: o.motor_torque_n_m,
+                force_n: o.force_n,
+                current_a: o.motor_current_a,
+                phase_currents_a: o.phase_currents_a,
+            }
+        };
+        let mut sim = SimSignals {
+            time_s: (cycle + 1) as f64 * self.period_s,
+            watchdog_tripped: self.watchdog.as_ref().is_some_and(|w| w.report.tripped),
+            gimbal_deg: [self.measured_deg[0], self.measured_deg[1]],
+            gimbal_cmd_deg: [self.command.pitch_deg, self.command.yaw_deg],
+            ema: [ema(0), ema(1)],
+            vehicle: self.stand.vehicle().map(|v| vehicle_telemetry(v.outputs(), v.angles_rad())),
+            ..SimSignals::default()
+        };
+        if self.send_loop_status {
+            sim.set_loop_status(loop_status);
+        }
+        sim
+    }
+
+    /// Act on one valid request from the bus.
+    fn apply(&mut self, inbound: Inbound) {
         match inbound {
-            Some(Inbound::Command(command)) => {
+            Inbound::Command(command) => {
                 self.set_command(command);
                 self.command_this_cycle = true;
             }
             // Only a board at the ema_controller cut point drives its actuator.
-            Some(Inbound::TorqueDemand { actuator, torque_n_m })
-                if self.cut_points[actuator] == CutPoint::EmaController =>
-            {
+            Inbound::TorqueDemand { actuator, torque_n_m } if self.cut_points[actuator] == CutPoint::EmaController => {
                 self.stand.ema_mut(actuator).set_external_torque_demand(Some(torque_n_m));
             }
-            Some(Inbound::TorqueDemand { .. }) => {}
-            Some(Inbound::VoltageDemand { actuator, volts_dq })
-                if self.cut_points[actuator] == CutPoint::DriveVoltage =>
-            {
+            Inbound::TorqueDemand { .. } => {}
+            Inbound::VoltageDemand { actuator, volts_dq } if self.cut_points[actuator] == CutPoint::DriveVoltage => {
                 self.stand.ema_mut(actuator).set_external_voltage_demand(Some(volts_dq));
             }
-            Some(Inbound::VoltageDemand { .. }) => {}
-            Some(Inbound::Fault { index, active }) => {
-                // An index beyond the scenario is ignored (counted as a FAULT_CMD only).
+            Inbound::VoltageDemand { .. } => {}
+            Inbound::Fault { index, active } => {
+                // An index beyond the scenario is ignored (counted as a fault command only).
                 if let Some(f) = self.faults.as_mut() {
                     f.switch(usize::from(index), active);
                 }
             }
-            None => {}
         }
-        kind
+    }
+
+    /// The write step of the reference protocol: vehicle frames, board feedback at the cut
+    /// points, EMA statuses and loop health when due, TVC_STATE last.
+    fn write_reference(&mut self, cycle: u64, loop_status: &LoopStatus, tx: &mut TxQueue) {
+        let status = [self.status(0), self.status(1)];
+        let (pitch, yaw) = (self.measured_deg[0], self.measured_deg[1]);
+        let health = self.send_loop_status.then_some(loop_status);
+        let BusProtocol::Reference(protocol) = &mut self.protocol else { return };
+        if let Some(v) = self.stand.vehicle() {
+            let telemetry = vehicle_telemetry(v.outputs(), v.angles_rad());
+            protocol.vehicle_telemetry(cycle, &telemetry, &mut |frame| tx.push(frame));
+        }
+        for k in 0..2 {
+            if self.cut_points[k] != CutPoint::FlightComputer {
+                let o = self.stand.ema_outputs(k);
+                let board = BoardMeasurements {
+                    resolver_rad: o.motor_angle_rad,
+                    motor_speed_rad_s: o.motor_speed_rad_s,
+                    stroke_mm: self.measured_strokes_m[k] * 1e3,
+                    phase_currents_a: o.phase_currents_a,
+                    load_n: o.force_n,
+                };
+                protocol.board_feedback(k, &board, &mut |frame| tx.push(frame));
+            }
+        }
+        let tripped = self.watchdog.as_ref().is_some_and(|w| w.report.tripped);
+        protocol.telemetry(cycle, pitch, yaw, tripped, &status, health, &mut |frame| tx.push(frame));
+    }
+}
+
+/// The vehicle's telemetry from its outputs and gimbal angles (rad).
+fn vehicle_telemetry(o: VehicleOutputs, gimbal_rad: Vector2<f64>) -> VehicleTelemetry {
+    let d = f64::to_degrees;
+    VehicleTelemetry {
+        rate_b_rad_s: o.rate_b_rad_s,
+        specific_force_b_m_s2: o.specific_force_b_m_s2,
+        attitude_wb: o.attitude_wb,
+        position_w_m: o.position_w_m,
+        velocity_w_m_s: o.velocity_w_m_s,
+        gimbal_deg: [d(gimbal_rad[0]), d(gimbal_rad[1])],
+        thrust_n: o.thrust_n,
+        propellant_kg: o.propellant_kg,
+        slosh_deg: o.slosh_rad.map(|a| a.map(d)),
+    }
+}
+
+impl BenchSystem for TvcBench {
+    fn on_frame(&mut self, rx: &RxFrame) -> FrameKind {
+        match &mut self.protocol {
+            BusProtocol::Reference(p) => {
+                let (kind, inbound) = p.receive(rx);
+                if let Some(inbound) = inbound {
+                    self.apply(inbound);
+                }
+                kind
+            }
+            BusProtocol::Mapped(p) => {
+                let (kind, inbounds) = p.receive(rx);
+                for inbound in inbounds.iter() {
+                    self.apply(inbound);
+                }
+                kind
+            }
+        }
     }
 
     fn update(&mut self, cycle: u64) {
@@ -498,41 +659,14 @@ impl BenchSystem for TvcBench {
     }
 
     fn write(&mut self, cycle: u64, loop_status: &LoopStatus, tx: &mut TxQueue) {
-        let status = [self.status(0), self.status(1)];
-        let (pitch, yaw) = (self.measured_deg[0], self.measured_deg[1]);
-        let health = self.send_loop_status.then_some(loop_status);
-        if let Some(v) = self.stand.vehicle() {
-            let o = v.outputs();
-            let q = v.angles_rad();
-            let d = f64::to_degrees;
-            let telemetry = VehicleTelemetry {
-                rate_b_rad_s: o.rate_b_rad_s,
-                specific_force_b_m_s2: o.specific_force_b_m_s2,
-                attitude_wb: o.attitude_wb,
-                position_w_m: o.position_w_m,
-                velocity_w_m_s: o.velocity_w_m_s,
-                gimbal_deg: [d(q[0]), d(q[1])],
-                thrust_n: o.thrust_n,
-                propellant_kg: o.propellant_kg,
-                slosh_deg: o.slosh_rad.map(|a| a.map(d)),
-            };
-            self.protocol.vehicle_telemetry(cycle, &telemetry, &mut |frame| tx.push(frame));
-        }
-        for k in 0..2 {
-            if self.cut_points[k] != CutPoint::FlightComputer {
-                let o = self.stand.ema_outputs(k);
-                let board = BoardMeasurements {
-                    resolver_rad: o.motor_angle_rad,
-                    motor_speed_rad_s: o.motor_speed_rad_s,
-                    stroke_mm: self.measured_strokes_m[k] * 1e3,
-                    phase_currents_a: o.phase_currents_a,
-                    load_n: o.force_n,
-                };
-                self.protocol.board_feedback(k, &board, &mut |frame| tx.push(frame));
+        if matches!(self.protocol, BusProtocol::Mapped(_)) {
+            let sim = self.sim_signals(cycle, loop_status);
+            if let BusProtocol::Mapped(p) = &mut self.protocol {
+                p.transmit(cycle, &sim, &mut |frame| tx.push(frame));
             }
+        } else {
+            self.write_reference(cycle, loop_status, tx);
         }
-        let tripped = self.watchdog.as_ref().is_some_and(|w| w.report.tripped);
-        self.protocol.telemetry(cycle, pitch, yaw, tripped, &status, health, &mut |frame| tx.push(frame));
         if let Some(f) = self.faults.as_mut() {
             f.on_send(cycle, tx);
         }

@@ -130,6 +130,11 @@ pub struct BusConfig {
     /// DBC file (relative to the config file); the embedded reference DBC when absent.
     #[serde(default)]
     pub dbc: Option<PathBuf>,
+    /// A user protocol's mapping (relative to the config file): which simulator signal each
+    /// of the DBC's signals carries (see `mapping.rs`). Absent: the DBC must follow the
+    /// reference protocol's message and signal names.
+    #[serde(default)]
+    pub mapping: Option<PathBuf>,
     /// Largest accepted forward step of a command's alive counter.
     pub max_counter_jump: u16,
 }
@@ -488,9 +493,9 @@ impl BenchConfig {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ConfigError::Read { file: file.clone(), reason: e.to_string() })?;
         let mut config = Self::from_toml(&text, &file)?;
-        if let Some(dbc) = config.bus.dbc.as_mut() {
-            if dbc.is_relative() {
-                *dbc = path.parent().unwrap_or(Path::new(".")).join(&*dbc);
+        for file in [config.bus.dbc.as_mut(), config.bus.mapping.as_mut()].into_iter().flatten() {
+            if file.is_relative() {
+                *file = path.parent().unwrap_or(Path::new(".")).join(&*file);
             }
         }
         Ok(config)
@@ -641,7 +646,7 @@ fn non_negative(field: &str, v: f64) -> Result<(), ParamError> {
 }
 
 /// toml's messages span several lines (with a source excerpt); keep them readable in one.
-fn one_line(message: &str) -> String {
+pub(crate) fn one_line(message: &str) -> String {
     message.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
 }
 

@@ -9,7 +9,9 @@
 //! - Actuator faults: `friction` (`value` N of extra dry friction at the nut), `jam` (the
 //!   screw seizes at the stroke it has when the fault starts), `drive_off` (the bridge is
 //!   disabled: no torque), `backlash_growth` (`value` m more play in a compliant screw),
-//!   `winding_short` (the motor's terminals shorted: its back-EMF drives braking currents).
+//!   `winding_short` (the motor's terminals shorted: its back-EMF drives braking currents),
+//!   `open_phase` (`phase` = "a", "b" or "c" disconnected: the other two carry one current
+//!   in series, so a balanced drive's torque ripples at twice the electrical frequency).
 //! - Bus faults on the simulator's own side, on the frames of the `target` message:
 //!   `drop` (not sent), `corrupt` (bit 0 of the first payload byte flipped: the receiver's CRC
 //!   must catch it), `delay` (sent `value` cycles late), `stop_sending` (the simulator sends
@@ -20,7 +22,7 @@
 
 use can_protocol::{CanId, Database, Frame};
 use ema_models::sensor::{Sensor, SensorParams};
-use ema_models::{LineFaults, ParamError};
+use ema_models::{LineFaults, ParamError, Phase};
 use hil_core::TxQueue;
 use serde::{Deserialize, Serialize};
 
@@ -46,6 +48,8 @@ pub enum FaultKind {
     BacklashGrowth,
     /// The motor's terminals are shorted: short-circuit currents brake (motor levels 2–3).
     WindingShort,
+    /// One motor phase (`phase`) is disconnected (motor levels 2–3).
+    OpenPhase,
     /// The target message is not sent.
     Drop,
     /// The target message's first payload byte has bit 0 flipped.
@@ -72,6 +76,7 @@ impl FaultKind {
                 | DriveOff
                 | BacklashGrowth
                 | WindingShort
+                | OpenPhase
         )
     }
     fn on_message(self) -> bool {
@@ -103,6 +108,10 @@ pub struct FaultConfig {
     /// Seed of the noise or the babble.
     #[serde(default = "one")]
     pub seed: u64,
+    /// The motor phase an `open_phase` fault disconnects (`"a"`, `"b"` or `"c"`); no other
+    /// kind takes one.
+    #[serde(default)]
+    pub phase: Option<Phase>,
 }
 
 fn one() -> u64 {
@@ -150,6 +159,8 @@ struct Fault {
     start_cycle: Option<u64>,
     end_cycle: Option<u64>,
     value: f64,
+    /// The open phase (`open_phase`).
+    phase: Option<Phase>,
     /// Switched over CAN: overrides the schedule.
     forced: Option<bool>,
     active: bool,
@@ -233,6 +244,33 @@ impl FaultSet {
                     return Err(ParamError::new(key("value"), format!("must be in {lo}..={hi} for {:?}", c.kind)));
                 }
             }
+            match (c.kind, c.phase) {
+                (FaultKind::OpenPhase, None) => {
+                    return Err(ParamError::new(
+                        key("phase"),
+                        "open_phase names the phase it opens: \"a\", \"b\" or \"c\"",
+                    ));
+                }
+                (FaultKind::OpenPhase, Some(p)) => {
+                    // One open phase is modelled; two would leave the motor with no current
+                    // path at all, a different model (refused rather than half-modelled).
+                    let other = configs[..i].iter().position(|o| {
+                        o.kind == FaultKind::OpenPhase && o.target == c.target && o.phase.is_some_and(|q| q != p)
+                    });
+                    if let Some(j) = other {
+                        return Err(ParamError::new(
+                            key("phase"),
+                            format!(
+                                "fault[{j}] opens another phase of the same actuator; two open phases are not modelled"
+                            ),
+                        ));
+                    }
+                }
+                (kind, Some(_)) => {
+                    return Err(ParamError::new(key("phase"), format!("only open_phase takes a phase, not {kind:?}")));
+                }
+                (_, None) => {}
+            }
             let noise = (c.kind == FaultKind::SensorNoise)
                 .then(|| {
                     let p = SensorParams { noise_std: Some(c.value), seed: Some(c.seed), ..SensorParams::default() };
@@ -247,6 +285,7 @@ impl FaultSet {
                 start_cycle: c.at_s.map(cycle),
                 end_cycle: c.until_s.map(cycle),
                 value: c.value,
+                phase: c.phase,
                 forced: None,
                 active: false,
                 held: 0.0,
@@ -323,6 +362,7 @@ impl FaultSet {
                 FaultKind::Jam => l.jammed_at_m = Some(f.held),
                 FaultKind::BacklashGrowth => l.extra_backlash_m += f.value,
                 FaultKind::WindingShort => l.winding_short = true,
+                FaultKind::OpenPhase => l.open_phase = f.phase,
                 _ => {}
             }
         }
@@ -450,6 +490,11 @@ impl FaultSet {
                 FaultKind::WindingShort if motor < 2 => {
                     Some((i, "winding_short needs a motor with windings (motor.level 2 or 3)".to_string()))
                 }
+                FaultKind::OpenPhase if motor < 2 => Some((
+                    i,
+                    "open_phase needs a motor with phase windings (motor.level 2 or 3); motor.level 1 is a torque source"
+                        .to_string(),
+                )),
                 _ => None,
             }
         })

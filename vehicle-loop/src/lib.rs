@@ -13,6 +13,7 @@ pub mod cyclictest;
 pub mod faults;
 pub mod latency;
 pub mod machine;
+pub mod mapping;
 pub mod protocol;
 pub mod report;
 pub mod slosh;

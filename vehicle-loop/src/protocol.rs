@@ -273,15 +273,21 @@ fn protected(db: &Database, index: usize, name: &'static str) -> Result<(), Prot
 }
 
 /// Check a protected command-like frame (TVC_CMD, a board's demand) and count a rejection
-/// as a bad CRC or a bad counter; true when accepted.
-fn e2e_accepts(receiver: &mut E2eReceiver, m: &MessageDef, frame: &Frame, counters: &mut RxCounters) -> bool {
+/// as a bad CRC (a wrong data ID nibble too: both say the frame is not what we expect) or a
+/// bad counter; true when accepted.
+pub(crate) fn e2e_accepts(
+    receiver: &mut E2eReceiver,
+    m: &MessageDef,
+    frame: &Frame,
+    counters: &mut RxCounters,
+) -> bool {
     match receiver.check(m, frame) {
         Ok(()) => true,
-        Err(E2eError::BadCrc { .. }) => {
+        Err(E2eError::BadCrc { .. }) | Err(E2eError::WrongDataId { .. }) => {
             counters.bad_crc += 1;
             false
         }
-        Err(E2eError::RepeatedCounter(_)) | Err(E2eError::CounterJump { .. }) => {
+        Err(E2eError::RepeatedCounter(_)) | Err(E2eError::CounterJump { .. }) | Err(E2eError::InvalidCounter(_)) => {
             counters.bad_counter += 1;
             false
         }

@@ -284,7 +284,16 @@ mod faults {
     use vehicle_loop::faults::{FaultConfig, FaultKind, FaultSet};
 
     fn fault(kind: FaultKind, target: &str, at_s: Option<f64>, until_s: Option<f64>, value: f64) -> FaultConfig {
-        FaultConfig { name: format!("{kind:?}"), kind, target: Some(target.into()), at_s, until_s, value, seed: 7 }
+        FaultConfig {
+            name: format!("{kind:?}"),
+            kind,
+            target: Some(target.into()),
+            at_s,
+            until_s,
+            value,
+            seed: 7,
+            phase: None,
+        }
     }
 
     fn with_faults(configs: &[FaultConfig]) -> TvcBench {

@@ -192,3 +192,20 @@ value = 2
     let long = allocations_in_run_with("callisto.toml", extra, 3000);
     assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
 }
+
+/// An open phase on a dq motor (the high-fidelity config: PDE 3 / motor 3 with losses), the
+/// phase-frame loop model running in every physics step, allocates nothing per cycle either.
+#[test]
+fn the_cycle_allocates_nothing_with_a_phase_open() {
+    let extra = r#"
+[[fault]]
+name = "open phase"
+kind = "open_phase"
+target = "EMA1"
+phase = "b"
+at_s = 0.0
+"#;
+    let short = allocations_in_run_with("callisto-hifi.toml", extra, 300);
+    let long = allocations_in_run_with("callisto-hifi.toml", extra, 3000);
+    assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
+}

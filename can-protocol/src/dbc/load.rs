@@ -15,15 +15,16 @@ use can_dbc::{AttributeValue, Dbc, DbcError, MessageId, MultiplexIndicator, Nume
 use super::{ByteOrder, Database, DbcLoadError, MessageDef, SignalDef};
 use crate::bits;
 use crate::frame::{check_id, check_len};
-use crate::{CanId, E2eDef, MAX_DATA_LEN};
+use crate::{CanId, Crc8, DataIdMode, E2eDef, E2eLayout, MAX_DATA_LEN};
 
 /// Name of the message attribute that gives the send period in milliseconds.
 const CYCLE_TIME_ATTRIBUTE: &str = "GenMsgCycleTime";
+/// Vector's message attributes for the frame format and CAN FD bit-rate switching.
+const FRAME_FORMAT_ATTRIBUTE: &str = "VFrameFormat";
+const BRS_ATTRIBUTE: &str = "CANFD_BRS";
 /// Signal names that make a message E2E-protected.
 const COUNTER_NAME: &str = "Counter";
 const CRC_NAME: &str = "CRC";
-/// Widest alive counter: its 2^size values must fit [`E2eDef::counter_modulus`] (a u16).
-const MAX_COUNTER_BITS: u8 = 15;
 /// Bit 31 of a DBC message id marks an extended (29-bit) identifier.
 const DBC_EXTENDED_FLAG: u64 = 1 << 31;
 
@@ -144,16 +145,20 @@ fn convert_message(dbc: &Dbc, message: &can_dbc::Message) -> Result<MessageDef, 
         .collect::<Result<Vec<_>, _>>()?;
     check_unique_signal_names(&signals).map_err(|reason| invalid(name, reason))?;
     check_signals_disjoint(&signals, len).map_err(|reason| invalid(name, reason))?;
-    let e2e = detect_e2e(&signals, id).map_err(|reason| invalid(name, reason))?;
-    Ok(MessageDef {
+    let (fd, brs) = frame_format(dbc, message.id, len).map_err(|reason| invalid(name, reason))?;
+    let mut def = MessageDef {
         name: name.to_string(),
         id,
         len,
+        fd,
+        brs,
         transmitter: message.transmitter.clone(),
         cycle_time_ms,
         signals,
-        e2e,
-    })
+        e2e: None,
+    };
+    def.e2e = detect_e2e(&def).map_err(|reason| invalid(name, reason))?;
+    Ok(def)
 }
 
 fn convert_id(id: MessageId) -> CanId {
@@ -182,6 +187,46 @@ fn cycle_time_ms(dbc: &Dbc, id: MessageId) -> Result<Option<u32>, String> {
         Some(0) => Ok(None),
         Some(ms) => Ok(Some(ms)),
         None => Err(format!("{CYCLE_TIME_ATTRIBUTE} {} is not a whole number of milliseconds", attribute_text(value))),
+    }
+}
+
+/// Whether a message is a CAN FD frame, and whether it switches bit rate: FD when the
+/// `VFrameFormat` attribute (Vector's convention) names a `..._FD` format or the payload
+/// is longer than 8 bytes; bit-rate switch as `CANFD_BRS` says (default on, as Vector's).
+fn frame_format(dbc: &Dbc, id: MessageId, len: usize) -> Result<(bool, bool), String> {
+    let fd_format = match dbc.resolved_message_attribute(id, FRAME_FORMAT_ATTRIBUTE) {
+        None => false,
+        Some(value) => enum_attribute(dbc, FRAME_FORMAT_ATTRIBUTE, value)?.ends_with("_FD"),
+    };
+    if !fd_format && len > 8 && dbc.resolved_message_attribute(id, FRAME_FORMAT_ATTRIBUTE).is_some() {
+        return Err(format!("{len} bytes need a CAN FD frame, but {FRAME_FORMAT_ATTRIBUTE} says classic CAN"));
+    }
+    let brs = match dbc.resolved_message_attribute(id, BRS_ATTRIBUTE) {
+        None => true,
+        Some(value) => enum_attribute(dbc, BRS_ATTRIBUTE, value)? != "0",
+    };
+    Ok((fd_format || len > 8, brs))
+}
+
+/// The text of an enumeration attribute's value: a `BA_` gives the value's index into
+/// the `BA_DEF_` list, a `BA_DEF_DEF_` gives the text itself.
+fn enum_attribute(dbc: &Dbc, name: &str, value: &AttributeValue) -> Result<String, String> {
+    let values = dbc.attribute_definitions.iter().find_map(|d| match d {
+        can_dbc::AttributeDefinition::Message(n, can_dbc::AttributeValueType::Enum(values)) if n == name => {
+            Some(values)
+        }
+        _ => None,
+    });
+    let index = match *value {
+        AttributeValue::Uint(v) => usize::try_from(v).ok(),
+        AttributeValue::Int(v) => usize::try_from(v).ok(),
+        AttributeValue::Double(v) if v.fract() == 0.0 && v >= 0.0 => Some(v as usize),
+        AttributeValue::Double(_) => None,
+        AttributeValue::String(ref text) => return Ok(text.clone()),
+    };
+    match (values, index) {
+        (Some(values), Some(i)) if i < values.len() => Ok(values[i].clone()),
+        _ => Err(format!("{name} {} is not one of its BA_DEF_ values", attribute_text(value))),
     }
 }
 
@@ -285,42 +330,26 @@ fn check_unique_signal_names(signals: &[SignalDef]) -> Result<(), String> {
     Ok(())
 }
 
-/// The E2E definition of a message with a `Counter` and a `CRC` signal. A lone
-/// `Counter` or `CRC` is an ordinary signal; a pair that breaks the rules is an
-/// error, so that protection is never silently dropped.
-fn detect_e2e(signals: &[SignalDef], id: CanId) -> Result<Option<E2eDef>, String> {
-    let find = |name: &str| signals.iter().position(|s| s.name == name);
-    let (Some(counter_signal), Some(crc_signal)) = (find(COUNTER_NAME), find(CRC_NAME)) else {
+/// The E2E definition of a message with a `Counter` and a `CRC` signal (the reference
+/// protocol's convention: CRC-8 SAE J1850, data ID = the identifier's low 16 bits, both
+/// bytes, every counter value). A lone `Counter` or `CRC` is an ordinary signal; a pair that
+/// breaks the rules is an error, so that protection is never silently dropped.
+fn detect_e2e(message: &MessageDef) -> Result<Option<E2eDef>, String> {
+    if message.signal_index(COUNTER_NAME).is_none() || message.signal_index(CRC_NAME).is_none() {
         return Ok(None);
-    };
-    let (counter, crc) = (&signals[counter_signal], &signals[crc_signal]);
-    if counter.signed {
-        return Err(format!("E2E signal {COUNTER_NAME} must be unsigned"));
     }
-    if counter.size > MAX_COUNTER_BITS {
-        return Err(format!(
-            "E2E signal {COUNTER_NAME} has {} bits; at most {MAX_COUNTER_BITS} are supported",
-            counter.size
-        ));
-    }
-    if crc.signed || crc.size != 8 {
-        return Err(format!("E2E signal {CRC_NAME} must be an unsigned 8-bit signal"));
-    }
-    let aligned_bit = match crc.byte_order {
-        ByteOrder::Intel => 0,    // start bit = LSB = bit 0 of its byte
-        ByteOrder::Motorola => 7, // start bit = MSB = bit 7 of its byte
-    };
-    if crc.start_bit % 8 != aligned_bit {
-        return Err(format!("E2E signal {CRC_NAME} (start bit {}) must fill exactly one byte", crc.start_bit));
-    }
-    Ok(Some(E2eDef {
-        counter_signal,
-        crc_signal,
-        crc_byte: usize::from(crc.start_bit / 8),
+    E2eLayout {
+        counter: COUNTER_NAME,
+        crc: CRC_NAME,
         // The data ID is the identifier's low 16 bits; truncation intended.
-        data_id: id.raw() as u16,
-        counter_modulus: 1 << counter.size,
-    }))
+        data_id: message.id.raw() as u16,
+        data_id_mode: DataIdMode::Both,
+        data_id_nibble: None,
+        counter_modulus: None,
+        crc_algorithm: Crc8::SAE_J1850,
+    }
+    .resolve(message)
+    .map(Some)
 }
 
 /// Message identifiers and names must be unique: frames are routed by identifier
@@ -554,7 +583,19 @@ mod tests {
     fn e2e_detection() {
         let e2e =
             e2e_of(&dbc("BO_ 2147484176 M: 8 A", &["X : 0|8@1+ (1,0) [0|0] \"\"", CRC, COUNTER])).expect("protected");
-        assert_eq!(e2e, E2eDef { counter_signal: 2, crc_signal: 1, crc_byte: 7, data_id: 0x0210, counter_modulus: 16 });
+        assert_eq!(
+            e2e,
+            E2eDef {
+                counter_signal: 2,
+                crc_signal: 1,
+                crc_byte: 7,
+                data_id: 0x0210,
+                data_id_mode: DataIdMode::Both,
+                data_id_nibble_signal: None,
+                counter_modulus: 16,
+                crc: Crc8::SAE_J1850,
+            }
+        );
         // The data ID is the low 16 bits of an extended identifier.
         let e2e = e2e_of(&dbc("BO_ 2566853172 M: 8 A", &[COUNTER, CRC])).expect("protected");
         assert_eq!(e2e.data_id, 0x1234);

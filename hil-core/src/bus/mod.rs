@@ -77,6 +77,11 @@ pub trait Bus {
     fn discarded(&self) -> u64 {
         0
     }
+    /// True when the bus can carry CAN FD frames (a SocketCAN interface with MTU 72; the
+    /// in-process loopback always can).
+    fn fd_capable(&self) -> bool {
+        true
+    }
     /// True when the other side can never send again (in-process peer gone).
     fn is_closed(&self) -> bool {
         false

@@ -1,12 +1,18 @@
 //! SocketCAN backend: a non-blocking raw CAN socket (the `socketcan` crate) with
-//! the kernel's receive timestamps (SO_TIMESTAMPNS).
+//! the kernel's receive timestamps (SO_TIMESTAMPNS). The socket is opened in CAN FD mode
+//! (CAN_RAW_FD_FRAMES), so it carries classic and FD frames alike; whether the interface
+//! itself can carry FD frames is its MTU (72 for CAN FD, 16 for classic CAN).
 
 use std::io;
 use std::os::fd::AsRawFd;
 use std::time::{Duration, UNIX_EPOCH};
 
 use can_protocol::{CanId, Frame};
-use socketcan::{CanDataFrame, CanFrame, CanSocket, EmbeddedFrame, ExtendedId, Id, Socket, SocketOptions, StandardId};
+use socketcan::id::FdFlags;
+use socketcan::{
+    CanAnyFrame, CanDataFrame, CanFdFrame, CanFdSocket, EmbeddedFrame, ExtendedId, Id, Socket, SocketOptions,
+    StandardId,
+};
 
 use super::{Bus, BusError, ErrorFrameCounts, RxFrame};
 
@@ -14,10 +20,15 @@ use super::{Bus, BusError, ErrorFrameCounts, RxFrame};
 const CAN_ERR_BUSOFF: u32 = 0x0000_0040;
 const CAN_ERR_RESTARTED: u32 = 0x0000_0100;
 
-/// A classic-CAN raw socket bound to one interface.
+/// MTU of a CAN FD interface (`struct canfd_frame`); a classic one has 16.
+const CANFD_MTU: u32 = 72;
+
+/// A raw CAN socket (FD mode) bound to one interface.
 #[derive(Debug)]
 pub struct SocketCanBus {
-    socket: CanSocket,
+    socket: CanFdSocket,
+    /// The interface can carry CAN FD frames (its MTU is 72).
+    fd_capable: bool,
     discarded: u64,
     errors: ErrorFrameCounts,
 }
@@ -26,13 +37,20 @@ impl SocketCanBus {
     /// Open `iface` (e.g. `vcan0`, `can0`) non-blocking, with receive timestamps.
     pub fn open(iface: &str) -> Result<Self, BusError> {
         ensure_kernel_has_can(iface)?;
-        let socket = CanSocket::open(iface).map_err(|e| open_error(iface, e))?;
+        let socket = CanFdSocket::open(iface).map_err(|e| open_error(iface, e))?;
         socket.set_nonblocking(true)?;
         socket.set_recv_timestamp(true)?;
         // The controller's error frames (bus-off, error passive, restarts) are counted.
         socket.set_error_filter_accept_all()?;
-        Ok(SocketCanBus { socket, discarded: 0, errors: ErrorFrameCounts::default() })
+        let fd_capable = interface_mtu(iface).is_some_and(|mtu| mtu >= CANFD_MTU);
+        Ok(SocketCanBus { socket, fd_capable, discarded: 0, errors: ErrorFrameCounts::default() })
     }
+}
+
+/// The interface's MTU as sysfs reports it (None when it cannot be read).
+fn interface_mtu(iface: &str) -> Option<u32> {
+    let path = std::path::Path::new("/sys/class/net").join(iface).join("mtu");
+    std::fs::read_to_string(path).ok()?.trim().parse().ok()
 }
 
 /// A CAN socket that cannot even be created means the kernel has no AF_CAN.
@@ -93,15 +111,17 @@ impl Bus for SocketCanBus {
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
                 Err(e) => return Err(io_to_bus_error(e)),
             };
-            let data_frame = match frame {
-                CanFrame::Data(data) => data,
+            let received = match frame {
+                CanAnyFrame::Normal(data) => Frame::new(from_socketcan_id(data.id()), data.data()),
+                CanAnyFrame::Fd(fd) => Frame::new(from_socketcan_id(fd.id()), fd.data())
+                    .map(|frame| frame.with_fd(true, fd.flags().contains(FdFlags::BRS))),
                 // Remote frames carry no signals: count them, read on.
-                CanFrame::Remote(_) => {
+                CanAnyFrame::Remote(_) => {
                     self.discarded += 1;
                     continue;
                 }
                 // The controller's reports: count them by class, read on.
-                CanFrame::Error(e) => {
+                CanAnyFrame::Error(e) => {
                     self.errors.error_frames += 1;
                     self.errors.bus_off += u64::from(e.error_bits() & CAN_ERR_BUSOFF != 0);
                     self.errors.restarted += u64::from(e.error_bits() & CAN_ERR_RESTARTED != 0);
@@ -109,7 +129,7 @@ impl Bus for SocketCanBus {
                 }
             };
             let timestamp_ns = time.duration_since(UNIX_EPOCH).ok().and_then(|d| i64::try_from(d.as_nanos()).ok());
-            match Frame::new(from_socketcan_id(data_frame.id()), data_frame.data()) {
+            match received {
                 Ok(frame) => return Ok(Some(RxFrame { frame, timestamp_ns })),
                 Err(_) => {
                     self.discarded += 1;
@@ -120,13 +140,23 @@ impl Bus for SocketCanBus {
     }
 
     fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
-        if frame.is_fd() {
-            return Err(BusError::Unsupported("CAN FD frame on a classic CAN socket"));
-        }
         let id = to_socketcan_id(frame.id()).ok_or(BusError::Unsupported("identifier out of range"))?;
+        if frame.is_fd() {
+            if !self.fd_capable {
+                return Err(BusError::Unsupported("CAN FD frame on a classic CAN interface (MTU 16)"));
+            }
+            let flags = if frame.is_brs() { FdFlags::BRS } else { FdFlags::empty() };
+            let fd_frame = CanFdFrame::with_flags(id, frame.data(), flags)
+                .ok_or(BusError::Unsupported("payload not a CAN FD length"))?;
+            return self.socket.write_frame(&fd_frame).map_err(io_to_bus_error);
+        }
         let can_frame =
             CanDataFrame::new(id, frame.data()).ok_or(BusError::Unsupported("payload longer than 8 bytes"))?;
         self.socket.write_frame(&can_frame).map_err(io_to_bus_error)
+    }
+
+    fn fd_capable(&self) -> bool {
+        self.fd_capable
     }
 
     fn wait_readable(&mut self, timeout: Duration) -> Result<bool, BusError> {

@@ -1,0 +1,381 @@
+//! User protocols: a DBC plus a TOML mapping, here the shipped example board
+//! (configs/boards/acme-ema-fd.*: CAN FD, 29-bit identifiers, Motorola signals, AUTOSAR E2E
+//! profile 1), driven frame by frame without a bus.
+//!
+//! The received frames are the independent vectors of can-protocol's profile-1 test:
+//! cantools encoded them and the `autosar-e2e` package protected them.
+
+use std::path::{Path, PathBuf};
+
+use can_protocol::{CanId, DataIdMode, Database, Frame};
+use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
+use proptest::prelude::*;
+use vehicle_loop::bench::{Mechanics, TvcBench};
+use vehicle_loop::config::{BenchConfig, ConfigError};
+use vehicle_loop::mapping::{MappedProtocol, MappingContext, MappingFile, SimSignals};
+use vehicle_loop::stand::TestStand;
+
+include!("../../can-protocol/tests/data/e2e_p1_vectors.rs");
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn acme_config() -> BenchConfig {
+    BenchConfig::from_file(&root().join("configs/callisto-acme-fd.toml")).expect("the example config loads")
+}
+
+fn acme_db() -> Database {
+    Database::from_file(&root().join("configs/boards/acme-ema-fd.dbc")).expect("the example DBC loads")
+}
+
+fn acme_mapping_text() -> String {
+    std::fs::read_to_string(root().join("configs/boards/acme-ema-fd.toml")).unwrap()
+}
+
+fn context(c: &BenchConfig) -> MappingContext<'static> {
+    MappingContext {
+        period_s: c.loop_.period_s,
+        max_counter_jump: c.bus.max_counter_jump,
+        has_vehicle: false,
+        file: "acme-ema-fd.toml",
+    }
+}
+
+fn resolve(text: &str) -> Result<MappedProtocol, ConfigError> {
+    let c = acme_config();
+    let mapping = MappingFile::from_toml(text, "acme-ema-fd.toml")?;
+    MappedProtocol::new(acme_db(), &mapping, context(&c))
+}
+
+fn acme_bench() -> TvcBench {
+    let c = acme_config();
+    let protocol = resolve(&acme_mapping_text()).expect("the example mapping resolves");
+    let stand = TestStand::new(&c.stand, &c.actuator).unwrap();
+    let mut b =
+        TvcBench::new(protocol, Mechanics::Stand(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
+    b.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
+    b
+}
+
+/// The 15 ACT_DEMAND frames (TqDemAxisA 1.234 N·m, TqDemAxisB −0.5 N·m) protected in
+/// nibble mode with data ID 0x1A5, counters 0..=14.
+fn demand_frames() -> Vec<Frame> {
+    let (_, data_id, mode, _, frames) =
+        P1_VECTORS.iter().find(|v| v.0 == "ACT_DEMAND" && v.2 == DataIdMode::Nibble).expect("vectors");
+    assert_eq!((*data_id, *mode), (0x1A5, DataIdMode::Nibble), "the mapping's data ID");
+    frames.iter().map(|d| Frame::new(CanId::Extended(0x18FF_1010), d).unwrap().with_fd(true, true)).collect()
+}
+
+fn rx(frame: Frame) -> RxFrame {
+    RxFrame { frame, timestamp_ns: None }
+}
+
+/// One cycle: the frames, then update and write; returns what was sent.
+fn cycle(b: &mut TvcBench, k: u64, frames: &[Frame]) -> (Vec<FrameKind>, Vec<Frame>) {
+    let kinds = frames.iter().map(|f| b.on_frame(&rx(*f))).collect();
+    b.update(k);
+    let mut tx = TxQueue::with_capacity(16);
+    b.write(k, &LoopStatus::default(), &mut tx);
+    (kinds, tx.frames().to_vec())
+}
+
+#[test]
+fn the_boards_demand_frames_pace_the_bench_and_drive_both_actuators() {
+    let mut b = acme_bench();
+    for (k, f) in demand_frames().into_iter().enumerate() {
+        let (kinds, _) = cycle(&mut b, k as u64, &[f]);
+        assert_eq!(kinds, [FrameKind::Sync], "frame {k} is accepted and starts the cycle");
+        // The DBC carries 0.001 N·m steps: 1.234 and −0.5 are exact codes.
+        let demand = [0, 1].map(|a| b.stand().ema_outputs(a).torque_demand_n_m);
+        assert!((demand[0] - 1.234).abs() < 1e-9 && (demand[1] + 0.5).abs() < 1e-9, "{demand:?}");
+    }
+    let c = b.protocol().counters();
+    assert_eq!((c.frames, c.sync, c.demand_accepted, c.cmd_accepted), (15, 15, 15, 0));
+    assert_eq!((c.bad_crc, c.bad_counter, c.bad_dlc, c.unknown_id), (0, 0, 0, 0));
+}
+
+#[test]
+fn hostile_frames_are_counted_and_never_start_a_cycle() {
+    let mut b = acme_bench();
+    let good = demand_frames();
+    let (kinds, _) = cycle(&mut b, 0, &[good[0]]);
+    assert_eq!(kinds, [FrameKind::Sync]);
+    let mut bad_crc = good[1];
+    bad_crc.data_mut()[0] ^= 0x01;
+    // The frame of counter 1 with the data ID nibble changed: the CRC does not cover the
+    // nibble in mode 1C, so only the nibble check can refuse it.
+    let mut wrong_nibble = good[1];
+    wrong_nibble.data_mut()[1] = (wrong_nibble.data()[1] & 0x0F) | 0x20;
+    let classic = Frame::new(CanId::Extended(0x18FF_1010), &good[1].data()[..8]).unwrap();
+    let standard = Frame::new(CanId::Standard(0x010), &good[1].data()[..8]).unwrap();
+    let own_feedback = Frame::zeroed(CanId::Extended(0x18FF_2010), 64).unwrap();
+    let frames = [bad_crc, wrong_nibble, classic, standard, own_feedback, good[0]];
+    let (kinds, _) = cycle(&mut b, 1, &frames);
+    assert!(kinds.iter().all(|k| *k == FrameKind::Other), "{kinds:?}");
+    let c = b.protocol().counters();
+    // bad CRC and wrong nibble; the repeated counter 0; a known ID with 8 bytes; an unknown
+    // standard ID and our own transmit ID.
+    assert_eq!((c.bad_crc, c.bad_counter, c.bad_dlc, c.unknown_id), (2, 1, 1, 2));
+    let (kinds, _) = cycle(&mut b, 2, &[good[1]]);
+    assert_eq!(kinds, [FrameKind::Sync], "the next valid frame is served");
+    assert_eq!(b.protocol().counters().sync, 2);
+}
+
+#[test]
+fn feedback_frames_carry_the_mapped_quantities_in_the_boards_units() {
+    let mut b = acme_bench();
+    let db = acme_db();
+    let feedback = db.message("ACT_FEEDBACK").unwrap();
+    let slow = db.message("ACT_STATUS_SLOW").unwrap();
+    let frames = demand_frames();
+    let mut slow_cycles = Vec::new();
+    for k in 0..60u64 {
+        let (_, sent) = cycle(&mut b, k, &[frames[(k % 15) as usize]]);
+        let fb: Vec<_> = sent.iter().filter(|f| f.id() == feedback.id).collect();
+        assert_eq!(fb.len(), 1, "one ACT_FEEDBACK per cycle");
+        let f = fb[0];
+        assert!(f.is_fd() && f.is_brs() && f.len() == 64);
+        let s = |n: &str| feedback.signal(n).unwrap().decode(f.data());
+        assert_eq!(s("SimCycle"), k as f64);
+        assert_eq!(s("SimStatus"), 2.0);
+        assert_eq!(s("AliveCnt"), (k % 15) as f64, "profile 1 counts 0..=14");
+        for (axis, ema) in [("A", 0), ("B", 1)] {
+            let o = b.stand().ema_outputs(ema);
+            let counts = (o.motor_angle_rad.rem_euclid(std::f64::consts::TAU) * 65536.0 / std::f64::consts::TAU)
+                .round()
+                .rem_euclid(65536.0);
+            assert_eq!(s(&format!("Resolver{axis}")), counts, "cycle {k}");
+            let rpm = o.motor_speed_rad_s * 60.0 / std::f64::consts::TAU;
+            assert!((s(&format!("Speed{axis}")) - rpm).abs() <= 0.05 + 1e-9, "cycle {k}");
+            // No stroke sensor model: the measured stroke is the true one.
+            assert_eq!(s(&format!("Stroke{axis}")), (o.stroke_m * 1e6).round(), "cycle {k}");
+            assert!((s(&format!("Torque{axis}")) - o.motor_torque_n_m).abs() <= 0.0005 + 1e-9);
+            assert!((s(&format!("Load{axis}")) - o.force_n).abs() <= 0.05 + 1e-6);
+        }
+        if let Some(f) = sent.iter().find(|f| f.id() == slow.id) {
+            assert!(!f.is_fd() && f.len() == 8);
+            let uptime = slow.signal("Uptime").unwrap().decode(f.data());
+            assert!((uptime - (k + 1) as f64 * 0.001).abs() < 1e-9, "model time at the end of cycle {k}");
+            slow_cycles.push(k);
+        }
+    }
+    assert_eq!(slow_cycles, [0, 10, 20, 30, 40, 50], "every 10 ms");
+    // The demands moved the actuators: the feedback is not trivially zero.
+    assert!(b.stand().ema_outputs(0).stroke_m > 1e-5);
+    assert_eq!(b.protocol().tx_clamped(), 0);
+}
+
+/// A small DBC and mapping to pin down scaling, offsets, wrapping, constants and rates.
+const SMALL_DBC: &str = r#"
+BO_ 256 IN: 4 B
+ SG_ Cmd : 0|16@1- (0.01,0) [-300|300] "" S
+ SG_ CmdYaw : 16|16@1- (0.01,0) [-300|300] "" S
+BO_ 512 OUT: 8 S
+ SG_ Angle : 0|16@1+ (1,0) [0|65535] "" B
+ SG_ Stroke : 16|16@1- (0.01,5) [-100|100] "" B
+ SG_ Mode : 32|8@1+ (1,0) [0|255] "" B
+ SG_ Time : 40|16@1+ (0.001,0) [0|65.535] "" B
+BO_ 513 SLOW1: 1 S
+ SG_ X : 0|8@1+ (1,0) [0|255] "" B
+BO_ 514 SLOW2: 1 S
+ SG_ X : 0|8@1+ (1,0) [0|255] "" B
+BA_DEF_ BO_ "GenMsgCycleTime" INT 0 10000;
+BA_ "GenMsgCycleTime" BO_ 513 4;
+"#;
+
+const SMALL_MAPPING: &str = r#"
+[[rx]]
+message = "IN"
+signals = [
+    { signal = "Cmd", to = "gimbal.pitch_cmd_deg", scale = 2.0, offset = 1.0 },
+    { signal = "CmdYaw", to = "gimbal.yaw_cmd_deg" },
+]
+[[tx]]
+message = "OUT"
+signals = [
+    { signal = "Angle", from = "ema1.resolver_rad", scale = 10430.378350470453, wrap = true },
+    { signal = "Stroke", from = "ema1.stroke_m", scale = 1000.0, offset = 2.0 },
+    { signal = "Mode", constant = 7 },
+    { signal = "Time", from = "time_s" },
+]
+[[tx]]
+message = "SLOW1"
+signals = [{ signal = "X", from = "cycle" }]
+[[tx]]
+message = "SLOW2"
+period_ms = 4
+signals = [{ signal = "X", from = "cycle" }]
+"#;
+
+fn small(mapping: &str) -> Result<MappedProtocol, ConfigError> {
+    let ctx = MappingContext { period_s: 0.001, max_counter_jump: 2, has_vehicle: false, file: "small.toml" };
+    MappedProtocol::new(
+        Database::from_dbc_str(SMALL_DBC).unwrap(),
+        &MappingFile::from_toml(mapping, "small.toml")?,
+        ctx,
+    )
+}
+
+#[test]
+fn scaling_offsets_wrapping_constants_and_rates() {
+    let mut p = small(SMALL_MAPPING).unwrap();
+    let db = p.database().clone();
+    let out = db.message("OUT").unwrap();
+    let mut sim = SimSignals { time_s: 1.25, ..SimSignals::default() };
+    let tau = std::f64::consts::TAU;
+    for (angle, counts) in
+        [(tau - 1e-7, 0.0), (tau * 0.5, 32768.0), (3.0 * tau + 0.25 * tau, 16384.0), (-0.25 * tau, 49152.0)]
+    {
+        sim.ema[0].motor_angle_rad = angle;
+        sim.ema[0].stroke_m = 0.0123;
+        let mut sent = Vec::new();
+        p.transmit(0, &sim, &mut |f| sent.push(f));
+        let f = sent.iter().find(|f| f.id() == out.id).unwrap();
+        let s = |n: &str| out.signal(n).unwrap().decode(f.data());
+        assert_eq!(s("Angle"), counts, "angle {angle}: wrapped, never clamped");
+        // DBC value = 1000 · 0.0123 + 2 = 14.3 (the DBC's own offset of 5 is the codec's).
+        assert!((s("Stroke") - 14.3).abs() < 1e-9, "{}", s("Stroke"));
+        assert_eq!(s("Mode"), 7.0);
+        assert!((s("Time") - 1.25).abs() < 1e-9);
+    }
+    assert_eq!(p.tx_clamped(), 0);
+    sim.ema[0].stroke_m = 1.0; // 1002 > the DBC's 100: clamped and counted
+    p.transmit(0, &sim, &mut |_| {});
+    assert_eq!(p.tx_clamped(), 1);
+
+    // Rates: SLOW1 every 4 cycles from its GenMsgCycleTime, SLOW2 every 4 from period_ms;
+    // the second slow message is put one cycle later than the first.
+    let mut seen: Vec<(u64, &str)> = Vec::new();
+    for cycle in 0..12 {
+        p.transmit(cycle, &sim, &mut |f| {
+            let name = db.messages[db.index_of_id(f.id()).unwrap()].name.as_str();
+            if name != "OUT" {
+                seen.push((cycle, if name == "SLOW1" { "SLOW1" } else { "SLOW2" }));
+            }
+        });
+    }
+    assert_eq!(seen, [(0, "SLOW1"), (1, "SLOW2"), (4, "SLOW1"), (5, "SLOW2"), (8, "SLOW1"), (9, "SLOW2")]);
+
+    // Receiving: simulator value = (DBC value − offset) / scale.
+    let m = db.message("IN").unwrap();
+    let mut f = m.new_frame();
+    m.signal("Cmd").unwrap().encode(f.data_mut(), 7.0);
+    m.signal("CmdYaw").unwrap().encode(f.data_mut(), -2.5);
+    let (kind, inbounds) = p.receive(&rx(f));
+    assert_eq!(kind, FrameKind::Command);
+    let got: Vec<_> = inbounds.iter().collect();
+    assert_eq!(
+        got,
+        [vehicle_loop::protocol::Inbound::Command(vehicle_loop::protocol::TvcCommand {
+            pitch_deg: 3.0,
+            yaw_deg: -2.5
+        })]
+    );
+    assert_eq!(p.counters().cmd_accepted, 1);
+}
+
+/// Every mistake in a mapping is refused at start, naming the key and saying why.
+#[test]
+fn mapping_mistakes_are_refused_with_the_key_and_the_reason() {
+    let text = acme_mapping_text();
+    let cases: &[(&str, &str, &str, &str)] = &[
+        ("message = \"ACT_DEMAND\"", "message = \"ACT_DEMANDS\"", "rx[0].message", "no message `ACT_DEMANDS`"),
+        ("signal = \"TqDemAxisA\"", "signal = \"TqDemAxisC\"", "rx[0].signals[0].signal", "no signal `TqDemAxisC`"),
+        ("to = \"ema1.torque_demand_n_m\"", "to = \"ema3.torque_demand_n_m\"", "rx[0].signals[0].to", "unknown input"),
+        (
+            "to = \"ema2.torque_demand_n_m\"",
+            "to = \"gimbal.pitch_cmd_deg\"",
+            "rx[0].signals",
+            "needs `gimbal.yaw_cmd_deg`",
+        ),
+        ("to = \"ema2.torque_demand_n_m\"", "to = \"ema1.torque_demand_n_m\"", "rx[0].signals[1].to", "driven twice"),
+        ("from = \"ema1.force_n\"", "from = \"ema1.force\"", "tx[0].signals[7].from", "unknown quantity `ema1.force`"),
+        ("from = \"ema1.force_n\"", "from = \"vehicle.thrust_n\"", "tx[0].signals[7].from", "needs a [vehicle]"),
+        ("{ signal = \"SimStatus\", constant = 2 }", "{ signal = \"SimStatus\" }", "tx[0].signals[20]", "exactly one"),
+        (
+            "{ signal = \"SimStatus\", constant = 2 }",
+            "{ signal = \"SimStatus\", constant = 2, from = \"cycle\" }",
+            "tx[0].signals[20]",
+            "exactly one",
+        ),
+        (
+            "{ signal = \"SimStatus\", constant = 2 }",
+            "{ signal = \"AliveCnt\", constant = 2 }",
+            "tx[0].signals[20].signal",
+            "written by the E2E",
+        ),
+        (
+            "{ signal = \"SimStatus\", constant = 2 }",
+            "{ signal = \"SimCycle\", constant = 2 }",
+            "tx[0].signals[20].signal",
+            "mapped twice",
+        ),
+        ("period_ms = 10", "period_ms = 2.5", "tx[1].period_ms", "not a whole number of loop periods"),
+        ("period_ms = 10", "period_ms = 0", "tx[1].period_ms", "not a whole number"),
+        ("scale = 1.0e6 }", "scale = 0.0 }", "tx[0].signals[2].scale", "non-zero"),
+        ("data_id = 0x1A5", "data_id = 0x31A5", "rx[0].e2e", "does not fit nibble mode"),
+        (
+            "crc = \"Chk\", counter = \"AliveCnt\", data_id = 0x2B6",
+            "crc = \"StrokeA\", counter = \"AliveCnt\", data_id = 0x2B6",
+            "tx[0].e2e",
+            "unsigned 8-bit",
+        ),
+        (
+            "data_id = 0x2B6 }",
+            "data_id = 0x2B6, max_counter_jump = 3 }",
+            "tx[0].e2e.max_counter_jump",
+            "received messages only",
+        ),
+        ("message = \"ACT_STATUS_SLOW\"", "message = \"ACT_FEEDBACK\"", "tx[1].message", "already mapped at tx[0]"),
+        (
+            "profile = \"autosar_p1\", crc = \"Chk\", counter = \"AliveCnt\", data_id = 0x2B6",
+            "profile = \"autosar_p2\", crc = \"Chk\", counter = \"AliveCnt\", data_id = 0x2B6",
+            "tx[0].e2e.profile",
+            "unknown variant",
+        ),
+        ("sync = true", "sync = true\nsync_count = \"AliveCnt\"", "rx[0].sync_count", "unknown field"),
+        ("sync = true", "sync = false\nsync_counter = \"AliveCnt\"", "rx[0].sync_counter", "only a `sync = true`"),
+    ];
+    for (from, to, key, reason) in cases {
+        assert!(text.contains(from), "the example mapping has {from:?}");
+        let mutated = text.replacen(from, to, 1);
+        match resolve(&mutated) {
+            Err(ConfigError::Key { key: got_key, reason: got_reason, .. }) => {
+                assert_eq!(&got_key, key, "{to:?}: {got_reason}");
+                assert!(got_reason.contains(reason), "{to:?}: {got_reason:?} should say {reason:?}");
+            }
+            other => panic!("{to:?}: expected an error at {key}, got {other:?}"),
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Arbitrary text never panics the mapping parser; it is a mapping or a clear error.
+    #[test]
+    fn arbitrary_mapping_text_never_panics(text in "\\PC{0,200}") {
+        if let Ok(mapping) = MappingFile::from_toml(&text, "fuzz.toml") {
+            let c = acme_config();
+            let _ = MappedProtocol::new(acme_db(), &mapping, context(&c));
+        }
+    }
+
+    /// The example mapping with one stretch of it replaced by arbitrary text: never a panic,
+    /// and every rejection names a key.
+    #[test]
+    fn mutated_mappings_never_panic(start in 0usize..4000, len in 0usize..40, insert in "[a-z_.=\\[\\]{}\" 0-9,-]{0,12}") {
+        let text = acme_mapping_text();
+        let start = start.min(text.len());
+        let end = (start + len).min(text.len());
+        if text.is_char_boundary(start) && text.is_char_boundary(end) {
+            let mutated = format!("{}{}{}", &text[..start], insert, &text[end..]);
+            match resolve(&mutated) {
+                Ok(_) => {}
+                Err(ConfigError::Key { key, reason, .. }) => prop_assert!(!key.is_empty() && !reason.is_empty()),
+                Err(e) => prop_assert!(false, "unexpected error kind {e}"),
+            }
+        }
+    }
+}
