@@ -209,3 +209,71 @@ at_s = 0.0
     let long = allocations_in_run_with("callisto-hifi.toml", extra, 3000);
     assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
 }
+
+include!("../../can-protocol/tests/data/e2e_p1_vectors.rs");
+use can_protocol::DataIdMode;
+
+/// A user protocol (the example ACME board: a DBC plus a mapping, CAN FD, profile-1 E2E): its
+/// peer sends a valid ACT_DEMAND about every period (the autosar-e2e vectors, counters
+/// 0..=14 over and over) and takes the feedback; the mapped receive and transmit allocate
+/// nothing per cycle.
+fn allocations_in_mapped_run(cycles: u64) -> u64 {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use vehicle_loop::mapping::{MappedProtocol, MappingContext, MappingFile};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let c = BenchConfig::from_file(&root.join("configs/callisto-acme-fd.toml")).unwrap();
+    let period_s = 200e-6;
+    let substeps = 2;
+    let db = Database::from_file(&root.join("configs/boards/acme-ema-fd.dbc")).unwrap();
+    let mapping = MappingFile::from_file(&root.join("configs/boards/acme-ema-fd.toml")).unwrap();
+    let ctx = MappingContext { period_s, max_counter_jump: 2, has_vehicle: false, file: "acme-ema-fd.toml" };
+    // Rates are checked against the period: the 10 ms message is 50 periods of 200 µs.
+    let protocol = MappedProtocol::new(db.clone(), &mapping, ctx).unwrap();
+    let stand = Mechanics::Stand(TestStand::new(&c.stand, &c.actuator).unwrap());
+    let mut bench = TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, period_s, substeps);
+    bench.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
+    let frames: Vec<can_protocol::Frame> = P1_VECTORS
+        .iter()
+        .find(|v| v.0 == "ACT_DEMAND" && v.2 == DataIdMode::Nibble)
+        .unwrap()
+        .4
+        .iter()
+        .map(|d| can_protocol::Frame::new(can_protocol::CanId::Extended(0x18FF_1010), d).unwrap().with_fd(true, true))
+        .collect();
+    let (sim, mut peer) = LoopbackBus::pair(4096);
+    let done = AtomicBool::new(false);
+    let period = Duration::from_secs_f64(period_s);
+    let report = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            use hil_core::Bus;
+            let mut k = 0usize;
+            while !done.load(Ordering::Relaxed) {
+                let _ = peer.send(&frames[k % frames.len()]);
+                k += 1;
+                while let Ok(Some(_)) = peer.try_recv() {}
+                std::thread::sleep(period);
+            }
+        });
+        let options = RunnerOptions { overrun_policy: OverrunPolicy::Skip, ..RunnerOptions::default() };
+        let mut runner = Runner::with_options(sim, ClockMode::Realtime, period, None, options);
+        let limits = RunLimits { max_cycles: Some(cycles), stop: None };
+        let before = allocations();
+        let report = runner.run(&mut bench, limits);
+        let during = allocations() - before;
+        done.store(true, Ordering::Relaxed);
+        (report, during)
+    });
+    let (report, during) = report;
+    assert_eq!(report.stop_reason, StopReason::Duration);
+    let c = bench.protocol().counters();
+    assert!(c.demand_accepted > cycles / 4, "the peer's demands were served: {c:?}");
+    assert_eq!((c.bad_crc, c.bad_dlc, c.unknown_id), (0, 0, 0), "{c:?}");
+    during
+}
+
+#[test]
+fn the_cycle_allocates_nothing_with_a_user_protocol() {
+    let short = allocations_in_mapped_run(300);
+    let long = allocations_in_mapped_run(3000);
+    assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
+}
