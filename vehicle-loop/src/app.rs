@@ -18,7 +18,7 @@ use hil_core::{
 use serde_json::json;
 use thiserror::Error;
 
-use crate::bench::{BusProtocol, Mechanics, Tracking, TvcBench};
+use crate::bench::{BoardSensors, BusProtocol, Mechanics, Tracking, TvcBench};
 use crate::config::{BenchConfig, ClockKind, ConfigError};
 use crate::mapping::{MappedProtocol, MappingContext, MappingFile};
 use crate::protocol::{BenchProtocol, ProtocolError, RxCounters};
@@ -318,6 +318,16 @@ fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
         }
     }
     bench.set_stroke_sensors(sensors);
+    let mut boards = [BoardSensors::default(), BoardSensors::default()];
+    for (k, (slot, a)) in boards.iter_mut().zip(&c.actuator).enumerate() {
+        if let Some(b) = &a.board_sensors {
+            *slot = BoardSensors::new(b, c.loop_.period_s).map_err(|e| {
+                let e = e.within(&format!("actuator[{k}].board_sensors"));
+                AppError::Config(ConfigError::Key { file: plan.config_name.clone(), key: e.field, reason: e.reason })
+            })?;
+        }
+    }
+    bench.set_board_sensors(boards);
     bench.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
     if let Some(w) = &c.watchdog {
         bench.set_watchdog(w, c.loop_.period_s);

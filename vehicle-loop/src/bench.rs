@@ -264,6 +264,9 @@ pub struct TvcBench {
     /// Stroke transducers (ideal when absent), and this cycle's readings, m.
     stroke_sensors: [Option<Sensor>; 2],
     measured_strokes_m: Vector2<f64>,
+    /// What each board measures at its cut point, and this cycle's readings.
+    board_sensors: [BoardSensors; 2],
+    board_readings: [BoardReadings; 2],
     /// The command watchdog, when configured, and whether a valid command came this cycle.
     watchdog: Option<Watchdog>,
     command_this_cycle: bool,
@@ -272,6 +275,67 @@ pub struct TvcBench {
     watchdog_torque_off: bool,
     /// Where each actuator meets the hardware.
     cut_points: [CutPoint; 2],
+}
+
+/// The sensor models of one EMA board (each ideal when absent).
+#[derive(Clone, Debug, Default)]
+pub struct BoardSensors {
+    resolver: Option<Sensor>,
+    speed: Option<Sensor>,
+    phase_currents: Option<[Sensor; 3]>,
+    load: Option<Sensor>,
+}
+
+/// What a board reads in one cycle.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct BoardReadings {
+    motor_angle_rad: f64,
+    motor_speed_rad_s: f64,
+    phase_currents_a: [f64; 3],
+    force_n: f64,
+}
+
+impl BoardSensors {
+    /// The models of `[actuator.board_sensors]`, sampled every `period_s`.
+    pub fn new(config: &crate::config::BoardSensorsConfig, period_s: f64) -> Result<Self, ema_models::ParamError> {
+        let one = |p: &Option<ema_models::sensor::SensorParams>, name: &str| {
+            p.as_ref().map(|p| Sensor::new(p, period_s, 0.0).map_err(|e| e.within(name))).transpose()
+        };
+        let phase_currents = match &config.phase_current {
+            None => None,
+            Some(p) => {
+                // Three independent noise streams: seeds seed, seed + 1, seed + 2.
+                let seed = p.seed.unwrap_or(1);
+                let phase = |j: u64| {
+                    let p = ema_models::sensor::SensorParams { seed: Some(seed.wrapping_add(j)), ..p.clone() };
+                    Sensor::new(&p, period_s, 0.0).map_err(|e| e.within("phase_current"))
+                };
+                Some([phase(0)?, phase(1)?, phase(2)?])
+            }
+        };
+        Ok(BoardSensors {
+            resolver: one(&config.resolver, "resolver")?,
+            speed: one(&config.speed, "speed")?,
+            phase_currents,
+            load: one(&config.load, "load")?,
+        })
+    }
+
+    fn sample(&mut self, o: &EmaOutputs) -> BoardReadings {
+        let read = |s: &mut Option<Sensor>, truth: f64| s.as_mut().map_or(truth, |s| s.sample(truth));
+        let mut phase_currents_a = o.phase_currents_a;
+        if let Some(sensors) = self.phase_currents.as_mut() {
+            for (i, s) in phase_currents_a.iter_mut().zip(sensors) {
+                *i = s.sample(*i);
+            }
+        }
+        BoardReadings {
+            motor_angle_rad: read(&mut self.resolver, o.motor_angle_rad),
+            motor_speed_rad_s: read(&mut self.speed, o.motor_speed_rad_s),
+            phase_currents_a,
+            force_n: read(&mut self.load, o.force_n),
+        }
+    }
 }
 
 /// What the command watchdog did in a run.
@@ -346,6 +410,8 @@ impl TvcBench {
             send_loop_status: false,
             stroke_sensors: [None, None],
             measured_strokes_m: Vector2::zeros(),
+            board_sensors: [BoardSensors::default(), BoardSensors::default()],
+            board_readings: [BoardReadings::default(); 2],
             watchdog: None,
             command_this_cycle: false,
             faults: None,
@@ -430,6 +496,11 @@ impl TvcBench {
         }
     }
 
+    /// Put sensor models on what each board measures (sampled once per period).
+    pub fn set_board_sensors(&mut self, sensors: [BoardSensors; 2]) {
+        self.board_sensors = sensors;
+    }
+
     /// Put a sensor model on each actuator's stroke measurement (sampled once per period).
     pub fn set_stroke_sensors(&mut self, sensors: [Option<Sensor>; 2]) {
         self.stroke_sensors = sensors;
@@ -493,15 +564,16 @@ impl TvcBench {
     fn sim_signals(&self, cycle: u64, loop_status: &LoopStatus) -> SimSignals {
         let ema = |k: usize| {
             let o = self.stand.ema_outputs(k);
+            let r = self.board_readings[k];
             EmaSignals {
                 stroke_m: self.measured_strokes_m[k],
                 stroke_rate_m_s: o.stroke_rate_m_s,
-                motor_angle_rad: o.motor_angle_rad,
-                motor_speed_rad_s: o.motor_speed_rad_s,
+                motor_angle_rad: r.motor_angle_rad,
+                motor_speed_rad_s: r.motor_speed_rad_s,
                 motor_torque_n_m: o.motor_torque_n_m,
-                force_n: o.force_n,
+                force_n: r.force_n,
                 current_a: o.motor_current_a,
-                phase_currents_a: o.phase_currents_a,
+                phase_currents_a: r.phase_currents_a,
             }
         };
         let mut sim = SimSignals {
@@ -557,13 +629,13 @@ impl TvcBench {
         }
         for k in 0..2 {
             if self.cut_points[k] != CutPoint::FlightComputer {
-                let o = self.stand.ema_outputs(k);
+                let r = self.board_readings[k];
                 let board = BoardMeasurements {
-                    resolver_rad: o.motor_angle_rad,
-                    motor_speed_rad_s: o.motor_speed_rad_s,
+                    resolver_rad: r.motor_angle_rad,
+                    motor_speed_rad_s: r.motor_speed_rad_s,
                     stroke_mm: self.measured_strokes_m[k] * 1e3,
-                    phase_currents_a: o.phase_currents_a,
-                    load_n: o.force_n,
+                    phase_currents_a: r.phase_currents_a,
+                    load_n: r.force_n,
                 };
                 protocol.board_feedback(k, &board, &mut |frame| tx.push(frame));
             }
@@ -648,6 +720,9 @@ impl BenchSystem for TvcBench {
         for (k, s) in self.stroke_sensors.iter_mut().enumerate() {
             let transducer = sensor[k].read(truth[k]);
             self.measured_strokes_m[k] = s.as_mut().map_or(transducer, |s| s.sample(transducer));
+        }
+        for (k, sensors) in self.board_sensors.iter_mut().enumerate() {
+            self.board_readings[k] = sensors.sample(&self.stand.ema_outputs(k));
         }
         let q = angles_from_strokes(self.stand.geometry(), self.measured_strokes_m)
             .unwrap_or_else(|| self.stand.angles_rad());

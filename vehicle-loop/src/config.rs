@@ -139,6 +139,25 @@ pub struct BusConfig {
     pub max_counter_jump: u16,
 }
 
+/// `[actuator.board_sensors]`: the sensors of an EMA board at a cut point, each a sensor
+/// model (delay, bias, seeded noise, range, resolution or ADC bits) in the signal's SI unit.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BoardSensorsConfig {
+    /// The resolver: rotor angle, rad (applied before the angle is taken modulo 2π).
+    #[serde(default)]
+    pub resolver: Option<SensorParams>,
+    /// Motor speed, rad/s.
+    #[serde(default)]
+    pub speed: Option<SensorParams>,
+    /// Each phase current, A (one model per phase, with seeds `seed`, `seed + 1`, `seed + 2`).
+    #[serde(default)]
+    pub phase_current: Option<SensorParams>,
+    /// Load (force along the actuator line), N.
+    #[serde(default)]
+    pub load: Option<SensorParams>,
+}
+
 /// `[stand.nozzle]`: the gimballed engine's moving part.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -217,6 +236,10 @@ pub struct ActuatorConfig {
     /// delay, bias, seeded noise, range, resolution. Absent: ideal.
     #[serde(default)]
     pub stroke_sensor: Option<SensorParams>,
+    /// What a board at a cut point measures besides the stroke (resolver, speed, phase
+    /// currents, load), sampled once per loop period. Absent: ideal.
+    #[serde(default)]
+    pub board_sensors: Option<BoardSensorsConfig>,
     /// `flight_computer` (default) or `ema_controller`.
     #[serde(default)]
     pub cut_point: CutPoint,
@@ -607,6 +630,18 @@ impl BenchConfig {
             if let Some(sensor) = &a.stroke_sensor {
                 sensor.validate().map_err(|e| e.within(&format!("{at}.stroke_sensor")))?;
             }
+            if let Some(b) = &a.board_sensors {
+                for (name, sensor) in [
+                    ("resolver", &b.resolver),
+                    ("speed", &b.speed),
+                    ("phase_current", &b.phase_current),
+                    ("load", &b.load),
+                ] {
+                    if let Some(s) = sensor {
+                        s.validate().map_err(|e| e.within(&format!("{at}.board_sensors.{name}")))?;
+                    }
+                }
+            }
         }
         if let Some(v) = &self.vehicle {
             v.validate()?;
@@ -718,6 +753,23 @@ mod tests {
         assert!(msg.contains("actuator[0].stroke_sensor.resolution"), "{msg}");
         let msg = BenchConfig::from_toml(&with_sensor("noise = 1.0"), "x.toml").unwrap_err().to_string();
         assert!(msg.contains("noise") && msg.contains("unknown field"), "{msg}");
+    }
+
+    #[test]
+    fn board_sensors_are_read_and_checked() {
+        let with = |table: &str, body: &str| {
+            let second = DEFAULT_CONFIG_TOML.match_indices("[[actuator]]").nth(1).unwrap().0;
+            let (head, tail) = DEFAULT_CONFIG_TOML.split_at(second);
+            format!("{head}[actuator.board_sensors.{table}]\n{body}\n\n{tail}")
+        };
+        let c = BenchConfig::from_toml(&with("resolver", "resolution = 1e-3"), "x.toml").unwrap();
+        let b = c.actuator[0].board_sensors.as_ref().unwrap();
+        assert_eq!(b.resolver.as_ref().unwrap().resolution, Some(1e-3));
+        assert!(b.speed.is_none() && c.actuator[1].board_sensors.is_none());
+        let msg = BenchConfig::from_toml(&with("load", "adc_bits = 12"), "x.toml").unwrap_err().to_string();
+        assert!(msg.contains("actuator[0].board_sensors.load.adc_bits") && msg.contains("range"), "{msg}");
+        let msg = BenchConfig::from_toml(&with("torque", "bias = 1.0"), "x.toml").unwrap_err().to_string();
+        assert!(msg.contains("torque") && msg.contains("unknown field"), "{msg}");
     }
 
     /// The drive_voltage cut point needs windings: refused with a torque-source motor.

@@ -382,15 +382,8 @@ fn a_user_protocol_runs_and_its_mistakes_are_refused() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let config = root.join("configs/callisto-acme-fd.toml");
     let dir = std::env::temp_dir().join(format!("tvc-hil-cli-acme-{}", std::process::id()));
-    let (code, out, err) = run(&[
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--duration",
-        "0.05",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let (code, out, err) =
+        run(&["run", "--config", config.to_str().unwrap(), "--duration", "0.05", "--out", dir.to_str().unwrap()]);
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("run: 50 cycles"), "{out}");
     let log = std::fs::read_to_string(dir.join("can.log")).unwrap();
@@ -399,7 +392,8 @@ fn a_user_protocol_runs_and_its_mistakes_are_refused() {
     assert_eq!(log.lines().filter(|l| l.contains(" 18FF2010##1")).count(), 50, "{log}");
     assert_eq!(log.lines().filter(|l| l.contains(" 18FF3010#")).count(), 5);
 
-    let (code, _, err) = run(&["run", "--config", config.to_str().unwrap(), "--clock", "stepped", "--duration", "0.01"]);
+    let (code, _, err) =
+        run(&["run", "--config", config.to_str().unwrap(), "--clock", "stepped", "--duration", "0.01"]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("bus.mapping") && err.contains("loopback"), "{err}");
 
@@ -407,10 +401,14 @@ fn a_user_protocol_runs_and_its_mistakes_are_refused() {
     std::fs::create_dir_all(&boards).unwrap();
     std::fs::copy(root.join("configs/boards/acme-ema-fd.dbc"), boards.join("acme-ema-fd.dbc")).unwrap();
     let mapping = std::fs::read_to_string(root.join("configs/boards/acme-ema-fd.toml")).unwrap();
-    std::fs::write(boards.join("acme-ema-fd.toml"), mapping.replacen("\"ema1.force_n\"", "\"ema1.load_n\"", 1)).unwrap();
+    std::fs::write(boards.join("acme-ema-fd.toml"), mapping.replacen("\"ema1.force_n\"", "\"ema1.load_n\"", 1))
+        .unwrap();
     std::fs::copy(&config, dir.join("acme.toml")).unwrap();
     let (code, _, err) = run(&["run", "--config", dir.join("acme.toml").to_str().unwrap(), "--duration", "0.01"]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("acme-ema-fd.toml") && err.contains("signals[7].from") && err.contains("ema1.load_n"), "{err}");
+    assert!(
+        err.contains("acme-ema-fd.toml") && err.contains("signals[7].from") && err.contains("ema1.load_n"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

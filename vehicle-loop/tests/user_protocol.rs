@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use can_protocol::{CanId, DataIdMode, Database, Frame};
 use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
 use proptest::prelude::*;
-use vehicle_loop::bench::{Mechanics, TvcBench};
+use vehicle_loop::bench::{BoardSensors, Mechanics, TvcBench};
 use vehicle_loop::config::{BenchConfig, ConfigError};
 use vehicle_loop::mapping::{MappedProtocol, MappingContext, MappingFile, SimSignals};
 use vehicle_loop::stand::TestStand;
@@ -377,5 +377,119 @@ proptest! {
                 Err(e) => prop_assert!(false, "unexpected error kind {e}"),
             }
         }
+    }
+}
+
+/// The ACME bench with sensor models on what EMA1's board measures.
+fn acme_bench_with_board_sensors() -> TvcBench {
+    let path = root().join("configs/callisto-acme-fd.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let second = text.match_indices("[[actuator]]").nth(1).expect("two actuators").0;
+    let sensors = r#"
+[actuator.board_sensors.resolver]
+resolution = 0.006135923151542565   # 2*pi / 1024
+bias = 0.01
+[actuator.board_sensors.speed]
+delay_s = 0.003
+[actuator.board_sensors.phase_current]
+noise_std = 0.5
+seed = 7
+[actuator.board_sensors.load]
+range = [-20000.0, 20000.0]
+adc_bits = 12
+
+"#;
+    let text = format!("{}{}{}", &text[..second], sensors, &text[second..]);
+    let c = BenchConfig::from_toml(&text, "acme-sensors.toml").expect("board sensors parse");
+    let mapping = MappingFile::from_toml(&acme_mapping_text(), "acme-ema-fd.toml").unwrap();
+    let protocol = MappedProtocol::new(acme_db(), &mapping, context(&c)).unwrap();
+    let stand = TestStand::new(&c.stand, &c.actuator).unwrap();
+    let mut b =
+        TvcBench::new(protocol, Mechanics::Stand(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
+    b.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
+    let boards = c.actuator.iter().map(|a| {
+        a.board_sensors.as_ref().map_or_else(Default::default, |s| BoardSensors::new(s, c.loop_.period_s).unwrap())
+    });
+    let boards: Vec<BoardSensors> = boards.collect();
+    b.set_board_sensors([boards[0].clone(), boards[1].clone()]);
+    b
+}
+
+/// Each board sensor does what its definition says to what the board receives: the
+/// resolver quantised to 1024 steps per turn after its bias, the speed 3 ms late, independent
+/// seeded noise of σ = 0.5 A on each phase current (a level-1 motor has none of its own), the
+/// load on a 12-bit ADC over ±20 kN; EMA2 without sensors reads the truth.
+#[test]
+fn board_sensors_shape_what_the_board_reads() {
+    let mut b = acme_bench_with_board_sensors();
+    let feedback = acme_db().message("ACT_FEEDBACK").unwrap().clone();
+    // Small demands that keep the motor within the DBC's speed range (±3276.7 rpm): 15
+    // frames sealed by the mapping's own E2E (what is under test here is the sensors).
+    let mapped = resolve(&acme_mapping_text()).unwrap();
+    let demand = mapped.database().message("ACT_DEMAND").unwrap().clone();
+    let mut sender = can_protocol::E2eSender::default();
+    let frames: Vec<Frame> = (0..15)
+        .map(|j| {
+            let mut f = demand.new_frame();
+            let torque = if j < 8 { 0.05 } else { -0.05 };
+            demand.signal("TqDemAxisA").unwrap().encode(f.data_mut(), torque);
+            sender.seal(&demand, &mut f);
+            f
+        })
+        .collect();
+    let tau = std::f64::consts::TAU;
+    let mut true_speed = Vec::new();
+    let mut currents: [Vec<f64>; 3] = Default::default();
+    let mut sent_frames = Vec::new();
+    for k in 0..300u64 {
+        let (_, sent) = cycle(&mut b, k, &[frames[(k % 15) as usize]]);
+        let f = *sent.iter().find(|f| f.id() == feedback.id).unwrap();
+        sent_frames.push(f);
+        let s = |n: &str| feedback.signal(n).unwrap().decode(f.data());
+        let o = b.stand().ema_outputs(0);
+        true_speed.push(o.motor_speed_rad_s);
+        let lsb = tau / 1024.0;
+        let reading = ((o.motor_angle_rad + 0.01) / lsb).round() * lsb;
+        let counts = (reading.rem_euclid(tau) * 65536.0 / tau).round().rem_euclid(65536.0);
+        assert_eq!(s("ResolverA"), counts, "cycle {k}");
+        assert_eq!(s("ResolverA") % 64.0, 0.0, "1024 steps per turn are 64 counts each");
+        if k >= 3 {
+            let rpm = true_speed[k as usize - 3] * 60.0 / tau;
+            assert!((s("SpeedA") - rpm).abs() <= 0.05 + 1e-9, "cycle {k}: {} vs {rpm}", s("SpeedA"));
+        }
+        for (j, name) in ["PhaseCurrentA1", "PhaseCurrentA2", "PhaseCurrentA3"].iter().enumerate() {
+            currents[j].push(s(name));
+        }
+        let adc = 40000.0 / 4096.0;
+        let load = (o.force_n.clamp(-20000.0, 20000.0) / adc).round() * adc;
+        assert!((s("LoadA") - load).abs() <= 0.05 + 1e-6, "cycle {k}: {} vs {load}", s("LoadA"));
+        // EMA2: no sensors, the truth (quantised by the DBC only).
+        let o2 = b.stand().ema_outputs(1);
+        assert_eq!(s("PhaseCurrentB1"), 0.0);
+        assert!((s("SpeedB") - o2.motor_speed_rad_s * 60.0 / tau).abs() <= 0.05 + 1e-9);
+    }
+    let n = currents[0].len() as f64;
+    for c in &currents {
+        let mean = c.iter().sum::<f64>() / n;
+        let std = (c.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        // 300 samples: the sample σ is within ±3 standard errors (σ/√(2n) ≈ 4%) of 0.5.
+        assert!((std - 0.5).abs() < 0.5 * 3.0 / (2.0 * n).sqrt(), "σ {std}");
+        assert!(mean.abs() < 3.0 * 0.5 / n.sqrt(), "mean {mean}");
+    }
+    // Independent streams: the three phases' noise is uncorrelated (|r| < 3/√n).
+    let corr = |a: &[f64], b: &[f64]| {
+        let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+        let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+        let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+        let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+        cov / (va * vb).sqrt()
+    };
+    assert!(corr(&currents[0], &currents[1]).abs() < 3.0 / n.sqrt());
+    assert!(corr(&currents[1], &currents[2]).abs() < 3.0 / n.sqrt());
+    // Equal seeds, equal frames.
+    let mut again = acme_bench_with_board_sensors();
+    for (k, f) in sent_frames.iter().enumerate() {
+        let (_, sent) = cycle(&mut again, k as u64, &[frames[k % 15]]);
+        assert_eq!(sent.iter().find(|g| g.id() == feedback.id).unwrap(), f, "cycle {k}");
     }
 }
