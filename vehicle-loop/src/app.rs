@@ -275,6 +275,10 @@ fn build_protocol(plan: &RunPlan) -> Result<BusProtocol, AppError> {
         period_s: c.loop_.period_s,
         max_counter_jump: c.bus.max_counter_jump,
         has_vehicle: c.vehicle.is_some(),
+        torque_constants_n_m_per_a: [
+            c.actuator[0].torque_constant_n_m_per_a(),
+            c.actuator[1].torque_constant_n_m_per_a(),
+        ],
         file: &file,
     };
     Ok(MappedProtocol::new(plan.database.clone(), &mapping, ctx)?.into())

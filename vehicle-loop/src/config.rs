@@ -246,6 +246,13 @@ pub struct ActuatorConfig {
 }
 
 impl ActuatorConfig {
+    /// The motor's torque constant `1.5·p·ψ_m`, N·m/A (amplitude-invariant dq, i_d = 0), for a
+    /// motor with windings (level 2 or 3); None for a level-1 torque source.
+    pub fn torque_constant_n_m_per_a(&self) -> Option<f64> {
+        let m = &self.motor;
+        (m.level >= 2).then(|| 1.5 * f64::from(m.pole_pairs.unwrap_or(1)) * m.flux_linkage_wb.unwrap_or(0.0))
+    }
+
     /// The component parameters as one record.
     pub fn ema_params(&self) -> EmaParams {
         EmaParams {

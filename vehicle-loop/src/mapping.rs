@@ -418,6 +418,7 @@ enum Sink {
     PitchCmdDeg,
     YawCmdDeg,
     TorqueDemandNM(usize),
+    CurrentDemandA(usize),
     VoltageDV(usize),
     VoltageQV(usize),
     FaultIndex,
@@ -425,7 +426,7 @@ enum Sink {
 }
 
 /// Every name a `to` may use, and what it drives.
-pub const SINK_NAMES: [&str; 10] = [
+pub const SINK_NAMES: [&str; 12] = [
     "gimbal.pitch_cmd_deg",
     "gimbal.yaw_cmd_deg",
     "ema1.torque_demand_n_m",
@@ -436,9 +437,11 @@ pub const SINK_NAMES: [&str; 10] = [
     "ema2.voltage_q_v",
     "fault.index",
     "fault.active",
+    "ema1.current_demand_a",
+    "ema2.current_demand_a",
 ];
 
-const SINKS: [Sink; 10] = [
+const SINKS: [Sink; 12] = [
     Sink::PitchCmdDeg,
     Sink::YawCmdDeg,
     Sink::TorqueDemandNM(0),
@@ -449,6 +452,8 @@ const SINKS: [Sink; 10] = [
     Sink::VoltageQV(1),
     Sink::FaultIndex,
     Sink::FaultActive,
+    Sink::CurrentDemandA(0),
+    Sink::CurrentDemandA(1),
 ];
 
 /// The inputs that only make sense together in one message (a command is a pitch and a
@@ -529,6 +534,8 @@ pub struct MappedProtocol {
     tx: Vec<TxMessage>,
     /// For each DBC message, its index in `rx` (None: not received).
     rx_of_message: Vec<Option<usize>>,
+    /// N·m/A per actuator (0 where no current demand is mapped).
+    torque_constants_n_m_per_a: [f64; 2],
     counters: RxCounters,
     tx_clamped: u64,
 }
@@ -563,6 +570,9 @@ pub struct MappingContext<'a> {
     pub max_counter_jump: u16,
     /// The mechanics is a vehicle (vehicle quantities exist).
     pub has_vehicle: bool,
+    /// Each actuator's motor torque constant `1.5·p·ψ_m`, N·m/A (motors with windings only):
+    /// it turns a board's q-axis current demand into the torque demand the drive tracks.
+    pub torque_constants_n_m_per_a: [Option<f64>; 2],
     /// The mapping file's name, for errors.
     pub file: &'a str,
 }
@@ -634,6 +644,24 @@ impl MappedProtocol {
                     return Err(place.error(
                         format!("{key}.signals"),
                         format!("`{}` needs `{}` in the same message", SINK_NAMES[have], SINK_NAMES[lack]),
+                    ));
+                }
+            }
+            for k in 0..2 {
+                if drives[10 + k] && drives[2 + k] {
+                    return Err(place.error(
+                        format!("{key}.signals"),
+                        format!("ema{} gets both a torque and a current demand", k + 1),
+                    ));
+                }
+                if drives[10 + k] && ctx.torque_constants_n_m_per_a[k].is_none() {
+                    return Err(place.error(
+                        format!("{key}.signals"),
+                        format!(
+                            "ema{}.current_demand_a needs a motor with windings (motor.level 2 or 3): its torque \
+                             constant 1.5·p·ψ_m turns the current into the torque demand",
+                            k + 1
+                        ),
                     ));
                 }
             }
@@ -734,7 +762,16 @@ impl MappedProtocol {
             }
             tx.push(TxMessage { index, e2e, every_cycles, phase, signals });
         }
-        Ok(MappedProtocol { db, rx, tx, rx_of_message, counters: RxCounters::default(), tx_clamped: 0 })
+        let torque_constants_n_m_per_a = ctx.torque_constants_n_m_per_a.map(|kt| kt.unwrap_or(0.0));
+        Ok(MappedProtocol {
+            db,
+            rx,
+            tx,
+            rx_of_message,
+            torque_constants_n_m_per_a,
+            counters: RxCounters::default(),
+            tx_clamped: 0,
+        })
     }
 
     /// The DBC in use, with the mapping's E2E definitions.
@@ -803,6 +840,11 @@ impl MappedProtocol {
         for k in 0..2 {
             if r.drives[2 + k] {
                 inbound(Inbound::TorqueDemand { actuator: k, torque_n_m: values[2 + k] });
+                demand = true;
+            }
+            if r.drives[10 + k] {
+                let torque_n_m = self.torque_constants_n_m_per_a[k] * values[10 + k];
+                inbound(Inbound::TorqueDemand { actuator: k, torque_n_m });
                 demand = true;
             }
             if r.drives[4 + 2 * k] {

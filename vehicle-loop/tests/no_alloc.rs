@@ -226,7 +226,13 @@ fn allocations_in_mapped_run(cycles: u64) -> u64 {
     let substeps = 2;
     let db = Database::from_file(&root.join("configs/boards/acme-ema-fd.dbc")).unwrap();
     let mapping = MappingFile::from_file(&root.join("configs/boards/acme-ema-fd.toml")).unwrap();
-    let ctx = MappingContext { period_s, max_counter_jump: 2, has_vehicle: false, file: "acme-ema-fd.toml" };
+    let ctx = MappingContext {
+        period_s,
+        max_counter_jump: 2,
+        has_vehicle: false,
+        torque_constants_n_m_per_a: [None, None],
+        file: "acme-ema-fd.toml",
+    };
     // Rates are checked against the period: the 10 ms message is 50 periods of 200 µs.
     let protocol = MappedProtocol::new(db.clone(), &mapping, ctx).unwrap();
     let stand = Mechanics::Stand(TestStand::new(&c.stand, &c.actuator).unwrap());

@@ -38,6 +38,7 @@ fn context(c: &BenchConfig) -> MappingContext<'static> {
         period_s: c.loop_.period_s,
         max_counter_jump: c.bus.max_counter_jump,
         has_vehicle: false,
+        torque_constants_n_m_per_a: [None, None],
         file: "acme-ema-fd.toml",
     }
 }
@@ -209,7 +210,13 @@ signals = [{ signal = "X", from = "cycle" }]
 "#;
 
 fn small(mapping: &str) -> Result<MappedProtocol, ConfigError> {
-    let ctx = MappingContext { period_s: 0.001, max_counter_jump: 2, has_vehicle: false, file: "small.toml" };
+    let ctx = MappingContext {
+        period_s: 0.001,
+        max_counter_jump: 2,
+        has_vehicle: false,
+        torque_constants_n_m_per_a: [None, None],
+        file: "small.toml",
+    };
     MappedProtocol::new(
         Database::from_dbc_str(SMALL_DBC).unwrap(),
         &MappingFile::from_toml(mapping, "small.toml")?,
@@ -492,4 +499,60 @@ fn board_sensors_shape_what_the_board_reads() {
         let (_, sent) = cycle(&mut again, k as u64, &[frames[k % 15]]);
         assert_eq!(sent.iter().find(|g| g.id() == feedback.id).unwrap(), f, "cycle {k}");
     }
+}
+
+/// A board that sends a q-axis current demand instead of a torque: the torque demand is the
+/// current times the motor's torque constant `1.5·p·ψ_m` (here the high-fidelity motor's, read
+/// from its config); a level-1 torque source has no such constant and the mapping is refused.
+#[test]
+fn a_current_demand_becomes_the_torque_the_drive_tracks() {
+    let dbc = "BO_ 272 DEM: 4 B\n SG_ Iq1 : 0|16@1- (0.01,0) [-300|300] \"A\" S\n SG_ Iq2 : 16|16@1- (0.01,0) [-300|300] \"A\" S\n";
+    let mapping = r#"
+[[rx]]
+message = "DEM"
+signals = [
+    { signal = "Iq1", to = "ema1.current_demand_a" },
+    { signal = "Iq2", to = "ema2.current_demand_a", scale = 10.0 },
+]
+"#;
+    let hifi = BenchConfig::from_file(&root().join("configs/callisto-hifi.toml")).unwrap();
+    let m = &hifi.actuator[0].motor;
+    assert!(m.level >= 2);
+    let kt = 1.5 * f64::from(m.pole_pairs.unwrap()) * m.flux_linkage_wb.unwrap();
+    let ctx = |kt: [Option<f64>; 2]| MappingContext {
+        period_s: 0.001,
+        max_counter_jump: 2,
+        has_vehicle: false,
+        torque_constants_n_m_per_a: kt,
+        file: "current.toml",
+    };
+    let file = MappingFile::from_toml(mapping, "current.toml").unwrap();
+    let kts = [hifi.actuator[0].torque_constant_n_m_per_a(), hifi.actuator[1].torque_constant_n_m_per_a()];
+    let mut p = MappedProtocol::new(Database::from_dbc_str(dbc).unwrap(), &file, ctx(kts)).unwrap();
+    let msg = p.database().message("DEM").unwrap().clone();
+    let mut f = msg.new_frame();
+    msg.signal("Iq1").unwrap().encode(f.data_mut(), 12.5);
+    msg.signal("Iq2").unwrap().encode(f.data_mut(), -40.0); // DBC −40 → −4 A with scale 10
+    let (kind, inbounds) = p.receive(&rx(f));
+    assert_eq!(kind, FrameKind::Command);
+    let got: Vec<_> = inbounds.iter().collect();
+    use vehicle_loop::protocol::Inbound::TorqueDemand;
+    assert_eq!(got.len(), 2);
+    match (got[0], got[1]) {
+        (TorqueDemand { actuator: 0, torque_n_m: t1 }, TorqueDemand { actuator: 1, torque_n_m: t2 }) => {
+            assert!((t1 - 12.5 * kt).abs() < 1e-9, "{t1} vs {}", 12.5 * kt);
+            assert!((t2 + 4.0 * kt).abs() < 1e-9, "{t2}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(p.counters().demand_accepted, 1);
+    // A torque-source motor (the default config's level 1): refused, saying why.
+    let default = acme_config();
+    assert!(default.actuator[0].torque_constant_n_m_per_a().is_none());
+    let err = MappedProtocol::new(Database::from_dbc_str(dbc).unwrap(), &file, ctx([None, kts[1]])).unwrap_err();
+    assert!(err.to_string().contains("ema1.current_demand_a needs a motor with windings"), "{err}");
+    let both = mapping.replace("ema2.current_demand_a", "ema1.torque_demand_n_m");
+    let file = MappingFile::from_toml(&both, "current.toml").unwrap();
+    let err = MappedProtocol::new(Database::from_dbc_str(dbc).unwrap(), &file, ctx(kts)).unwrap_err();
+    assert!(err.to_string().contains("both a torque and a current demand"), "{err}");
 }
