@@ -5,7 +5,10 @@ whose kernel has no CAN): a missing interface FAILS them, it does not skip them.
 
 Environment:
 - TVC_HIL_BIN: path of the tvc-hil binary (required by every test that runs it).
-- TVC_VCAN: the vcan interface (default vcan0).
+- TVC_VCAN: the vcan interface (default vcan0; the kernel makes it CAN FD capable, MTU 72).
+- TVC_VCAN_FD / TVC_VCAN_CLASSIC: the user-protocol tests' own interfaces, MTU 72 (default
+  vcanfd0) and MTU 16 (default vcancl0); made with vcan-setup/vcan-up.sh --fd / --classic when
+  the tests run as root (as in the VM).
 Outputs go to pytest's tmp_path only.
 
 Run (on these machines, from the repo root, after cargo build --release):
@@ -18,6 +21,7 @@ test_peer_e2e.py needs neither the binary nor vcan.
 from __future__ import annotations
 
 import os
+import subprocess
 import tomllib
 from pathlib import Path
 
@@ -61,6 +65,48 @@ def vcan_iface() -> str:
     if not flags & 0x1:  # IFF_UP
         pytest.fail(f"CAN interface {name} exists but is down: ip link set up {name}", pytrace=False)
     return name
+
+
+def _iface_state(name: str):
+    """(exists, up, mtu) of a network interface, from sysfs."""
+    sys_dir = Path("/sys/class/net") / name
+    if not sys_dir.exists():
+        return False, False, None
+    flags = int((sys_dir / "flags").read_text().strip(), 16)
+    return True, bool(flags & 0x1), int((sys_dir / "mtu").read_text().strip())
+
+
+def _vcan_with_mtu(repo_root: Path, name: str, mtu: int, option: str) -> str:
+    """`name` up with `mtu`; made so with vcan-setup/vcan-up.sh `option` when the tests run as
+    root (as in the VM), else a clear failure."""
+    exists, up, got = _iface_state(name)
+    if not (exists and up and got == mtu) and os.geteuid() == 0:
+        script = repo_root / "vcan-setup" / "vcan-up.sh"
+        r = subprocess.run([str(script), option, name], stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                           timeout=60)
+        if r.returncode != 0:
+            pytest.fail(f"vcan-setup/vcan-up.sh {option} {name} failed (exit {r.returncode}): {r.stderr.strip()} "
+                        f"(run the tests under vcan-setup/with-vcan.sh)", pytrace=False)
+        exists, up, got = _iface_state(name)
+    if not (exists and up and got == mtu):
+        pytest.fail(f"vcan interface {name}: exists={exists} up={up} mtu={got}; this test needs it up with MTU "
+                    f"{mtu}: sudo vcan-setup/vcan-up.sh {option} {name} (tests running as root make it "
+                    f"themselves)", pytrace=False)
+    return name
+
+
+@pytest.fixture(scope="session")
+def vcan_fd_iface(repo_root) -> str:
+    """A CAN FD capable vcan of its own (MTU 72) for the user-protocol tests: TVC_VCAN_FD,
+    default vcanfd0."""
+    return _vcan_with_mtu(repo_root, os.environ.get("TVC_VCAN_FD", "vcanfd0"), 72, "--fd")
+
+
+@pytest.fixture(scope="session")
+def vcan_classic_iface(repo_root) -> str:
+    """A classic-only vcan (MTU 16): TVC_VCAN_CLASSIC, default vcancl0. (A new vcan is FD
+    capable, MTU 72, vcan0 included.)"""
+    return _vcan_with_mtu(repo_root, os.environ.get("TVC_VCAN_CLASSIC", "vcancl0"), 16, "--classic")
 
 
 @pytest.fixture(scope="session")

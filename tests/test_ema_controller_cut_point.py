@@ -20,33 +20,12 @@ motor has no windings) while the load is the force the stroke needs.
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
-from tvc_peer.ema_board import BoardDesign, EmaBoard, run_board_session
+from tvc_peer.ema_board import EmaBoard, StrokeAxisPlant, run_board_session
 
 CYCLES = 600
 STEP_AT = 50
 STEP_M = 0.005
-
-
-def predicted_strokes(design: BoardDesign, mass_kg: float, spring_n_m: float, period_s: float) -> np.ndarray:
-    """Stroke at the end of each cycle under the board's law, exact ZOH of m·x'' = N·τ − k·x."""
-    a = np.array([[0.0, 1.0], [-spring_n_m / mass_kg, 0.0]])
-    b = np.array([[0.0], [design.ratio_rad_per_m / mass_kg]])
-    aug = np.zeros((3, 3))
-    aug[:2, :2], aug[:2, 2:] = a, b
-    phi = expm(aug * period_s)
-    ad, bd = phi[:2, :2], phi[:2, 2]
-    x = np.zeros(2)  # stroke, stroke rate
-    out = []
-    feedback = None
-    for k in range(CYCLES):
-        ref = STEP_M if k >= STEP_AT else 0.0
-        tau = 0.0 if feedback is None else design.torque(ref, feedback[0], feedback[1] * design.ratio_rad_per_m)
-        x = ad @ x + bd * tau
-        feedback = x.copy()
-        out.append(x[0])
-    return np.array(out)
 
 
 def test_ema_board_closes_its_loop_through_the_simulated_drive(tvc_hil_bin, vcan_iface, dbc_path, config_path,
@@ -59,15 +38,10 @@ def test_ema_board_closes_its_loop_through_the_simulated_drive(tvc_hil_bin, vcan
     cfg = tmp_path / "cut_point.toml"
     cfg.write_text(text)
 
-    nozzle = config["stand"]["nozzle"]
-    lever = 0.45  # EMA1's lever arm about the pitch axis at neutral (its attach points: z = 0.45 m)
-    assert config["actuator"][0]["nozzle_attach_m"][2] == lever
-    load_mass = nozzle["inertia_about_gimbal_kg_m2"][1] / lever ** 2
-    design = BoardDesign.from_config(config, 0, load_mass)
-    n = design.ratio_rad_per_m
-    mass = design.inertia_kg_m2 * n ** 2
-    spring = nozzle["mass_kg"] * config["stand"]["gravity_m_s2"][0] * nozzle["com_offset_m"] / lever ** 2
-    expected = predicted_strokes(design, mass, spring, period_s)
+    plant = StrokeAxisPlant.from_config(config, 0)
+    assert plant.lever_m == 0.45  # EMA1's lever arm about the pitch axis at neutral (attach points: z = 0.45 m)
+    design, spring = plant.design, plant.spring_n_m
+    expected = plant.predicted_strokes(period_s, lambda k: STEP_M if k >= STEP_AT else 0.0, CYCLES)
 
     db = cantools.database.load_file(str(dbc_path))
     board = EmaBoard(db, design, actuator=0)

@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Callable, Optional
+
+import numpy as np
 
 from .e2e import seal
 from .fc_emulator import FcEmulator, RawFrame
@@ -49,6 +51,77 @@ class BoardDesign:
         speed_ref = self.kp * self.ratio_rad_per_m * (stroke_ref_m - stroke_m)
         t = self.kv * (speed_ref - speed_rad_s)
         return max(-self.torque_limit_n_m, min(self.torque_limit_n_m, t))
+
+
+@dataclass(frozen=True)
+class StrokeAxisPlant:
+    """One actuator's axis of the stand as its board sees it, to first order about neutral:
+    `m·x'' = N·τ − k·x` along the stroke x, with the motor torque τ as input.
+
+    For an actuator along the stand's x axis (its two attach points differ only in x) attached
+    at B on the nozzle, the stroke per radian is the lever arm `r = B_z` about the pitch axis
+    (EMA1: y) or `r = −B_y` about the yaw axis (EMA2: z) (`∂L/∂q = (B × e_x)·e_axis`). The
+    nozzle's inertia about that axis seen along the stroke is `J_axis / r²`; with the rotor
+    reflected through the screw (level-1 motor and screw: rigid, the torque is the demand) the
+    mass is `m = J_rotor·N² + J_axis/r²`. On a vertical stand (gravity along the engine axis x,
+    the centre of mass `l` aft of the gimbal on that axis) the weight is a spring of `m_E·g·l`
+    per radian about either axis at small angles, i.e. `k = m_E·g·l / r²` along the stroke.
+    The second-order terms it leaves out (geometry ~0.07·θ² m of stroke at this stand's
+    attach points, the Cardan's inertia coupling ~θ²) are far below a percent of a few-mm step.
+    """
+
+    actuator: int
+    lever_m: float
+    inertia_about_axis_kg_m2: float
+    design: BoardDesign
+    mass_kg: float
+    spring_n_m: float
+
+    @classmethod
+    def from_config(cls, config: dict, actuator: int, **design_kw) -> "StrokeAxisPlant":
+        a = config["actuator"][actuator]
+        structure, nozzle_attach = a["structure_attach_m"], a["nozzle_attach_m"]
+        if structure[1:] != nozzle_attach[1:]:
+            raise ValueError(f"actuator {actuator}: not along the stand's x axis ({structure} -> {nozzle_attach})")
+        nozzle = config["stand"]["nozzle"]
+        # Actuator 0 moves pitch (about y), actuator 1 yaw (about z): the stand's convention.
+        lever = float(nozzle_attach[2]) if actuator == 0 else -float(nozzle_attach[1])
+        inertia = float(nozzle["inertia_about_gimbal_kg_m2"][1 + actuator])
+        design = BoardDesign.from_config(config, actuator, inertia / lever ** 2, **design_kw)
+        n = design.ratio_rad_per_m
+        gravity = config["stand"]["gravity_m_s2"]
+        if any(gravity[1:]):
+            raise ValueError(f"gravity {gravity}: this first-order plant assumes a vertical stand")
+        spring = float(nozzle["mass_kg"]) * float(gravity[0]) * float(nozzle["com_offset_m"]) / lever ** 2
+        return cls(actuator, lever, inertia, design, design.inertia_kg_m2 * n ** 2, spring)
+
+    def predicted_strokes(self, period_s: float, stroke_ref: Callable[[int], float], cycles: int) -> np.ndarray:
+        return predicted_strokes(self.design, self.mass_kg, self.spring_n_m, period_s, stroke_ref, cycles)
+
+
+def predicted_strokes(design: BoardDesign, mass_kg: float, spring_n_m: float, period_s: float,
+                      stroke_ref: Callable[[int], float], cycles: int) -> np.ndarray:
+    """Stroke at the end of each cycle 0..cycles-1 under the board's law, exact ZOH of
+    m·x'' = N·τ − k·x: the demand of cycle k is computed from the feedback of cycle k−1 (none:
+    0 N·m in cycle 0) with the reference `stroke_ref(k)`, and held over the period."""
+    from scipy.linalg import expm
+
+    a = np.array([[0.0, 1.0], [-spring_n_m / mass_kg, 0.0]])
+    b = np.array([[0.0], [design.ratio_rad_per_m / mass_kg]])
+    aug = np.zeros((3, 3))
+    aug[:2, :2], aug[:2, 2:] = a, b
+    phi = expm(aug * period_s)
+    ad, bd = phi[:2, :2], phi[:2, 2]
+    x = np.zeros(2)  # stroke, stroke rate
+    out = []
+    feedback = None
+    for k in range(cycles):
+        ref = stroke_ref(k)
+        tau = 0.0 if feedback is None else design.torque(ref, feedback[0], feedback[1] * design.ratio_rad_per_m)
+        x = ad @ x + bd * tau
+        feedback = x.copy()
+        out.append(x[0])
+    return np.array(out)
 
 
 class EmaBoard:
