@@ -71,7 +71,16 @@ pub struct Ema {
     /// Rotor-frame voltages `[v_d, v_q]` from outside (a board at the `drive_voltage` cut
     /// point, running its own current loops), applied to a dq motor through an ideal
     /// inverter in place of the simulated controller and drive, V.
-    external_voltage_demand: Option<[f64; 2]>,
+    external_voltage_demand: Option<ExternalVoltage>,
+}
+
+/// Voltages a board applies at the `drive_voltage` cut point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum ExternalVoltage {
+    /// Rotor-frame d and q voltages, V (turned into phase voltages at each step's angle).
+    Dq([f64; 2]),
+    /// Phase voltages a, b, c, V.
+    Phase([f64; 3]),
 }
 
 /// Faults injected in the actuator line (a bench's fault insertion, not wear physics):
@@ -127,9 +136,16 @@ impl Ema {
     }
 
     /// Take the motor's dq voltages from outside (`Some`: controller and drive bypassed; only
-    /// for a dq motor, levels 2–3, whose pole pairs turn them into phase voltages).
+    /// for a dq motor, levels 2–3, whose pole pairs turn them into phase voltages at the rotor
+    /// angle of each step).
     pub fn set_external_voltage_demand(&mut self, volts_dq: Option<[f64; 2]>) {
-        self.external_voltage_demand = volts_dq;
+        self.external_voltage_demand = volts_dq.map(ExternalVoltage::Dq);
+    }
+
+    /// Take the motor's phase voltages a, b, c from outside, held as given over the period
+    /// (`Some`: controller and drive bypassed; levels 2–3 only).
+    pub fn set_external_phase_voltage_demand(&mut self, volts_abc: Option<[f64; 3]>) {
+        self.external_voltage_demand = volts_abc.map(ExternalVoltage::Phase);
     }
 
     /// Whether the motor has windings to take voltages (levels 2–3).
@@ -218,9 +234,10 @@ impl Ema {
             _ if self.faults.winding_short && self.motor.pole_pairs().is_some() => {
                 DriveOutput::PhaseVoltages { volts: [0.0; 3] }
             }
-            (true, Some(v), Some(pole_pairs)) => DriveOutput::PhaseVoltages {
+            (true, Some(ExternalVoltage::Dq(v)), Some(pole_pairs)) => DriveOutput::PhaseVoltages {
                 volts: crate::dq::dq_to_abc_at(v, (pole_pairs * self.shaft.angle_rad).sin_cos()),
             },
+            (true, Some(ExternalVoltage::Phase(volts)), Some(_)) => DriveOutput::PhaseVoltages { volts },
             _ => self.pde.step(control.torque_demand_n_m, self.motor.feedback(self.shaft), dt),
         };
         let motor = self.motor.step(feed, self.shaft, dt);
@@ -717,6 +734,40 @@ mod tests {
         };
         p.motor = MotorParams { flux_linkage_wb: Some(0.06), ..crate::motor::tests::salient() };
         p
+    }
+
+    /// A board's phase voltages are the motor's terminal voltages: feeding each step the
+    /// inverse Park transform of a dq demand at that step's rotor angle (the transform's
+    /// definition: v_a = v_d·cos θ_e − v_q·sin θ_e, and b, c at ∓120°) moves the actuator
+    /// exactly as the dq demand does.
+    #[test]
+    fn phase_voltage_demands_are_the_terminal_voltages() {
+        let p = electric(1);
+        let pole_pairs = f64::from(p.motor.pole_pairs.unwrap());
+        let (mut by_dq, mut by_phase) = (Ema::new(&p, 150.0).unwrap(), Ema::new(&p, 150.0).unwrap());
+        let (mut load_dq, mut load_phase) = (StrokeState::default(), StrokeState::default());
+        by_dq.reset_to(load_dq);
+        by_phase.reset_to(load_phase);
+        let v_dq = [2.0, 30.0];
+        by_dq.set_external_voltage_demand(Some(v_dq));
+        let mut moved = 0.0f64;
+        for k in 0..20_000 {
+            let theta_e = pole_pairs * by_phase.outputs().motor_angle_rad;
+            let third = std::f64::consts::TAU / 3.0;
+            let phase = |shift: f64| v_dq[0] * (theta_e - shift).cos() - v_dq[1] * (theta_e - shift).sin();
+            by_phase.set_external_phase_voltage_demand(Some([phase(0.0), phase(third), phase(-third)]));
+            step_on_mass(&mut by_dq, &mut load_dq, 150.0, 0.0, 1e-5);
+            step_on_mass(&mut by_phase, &mut load_phase, 150.0, 0.0, 1e-5);
+            let (a, b) = (by_dq.outputs(), by_phase.outputs());
+            let scale = 1.0 + a.stroke_m.abs() * 1e3 + a.motor_speed_rad_s.abs();
+            assert!((a.stroke_m - b.stroke_m).abs() * 1e3 < 1e-9 * scale, "step {k}");
+            assert!((a.motor_speed_rad_s - b.motor_speed_rad_s).abs() < 1e-9 * scale, "step {k}");
+            for j in 0..3 {
+                assert!((a.phase_currents_a[j] - b.phase_currents_a[j]).abs() < 1e-9 * (1.0 + a.motor_current_a));
+            }
+            moved = moved.max(a.stroke_m.abs());
+        }
+        assert!(moved > 1e-3, "the demand moved the actuator ({moved} m)");
     }
 
     /// PDE 3 / motor 2 / rigid screw: the current loop (2000 rad/s) is far faster than the

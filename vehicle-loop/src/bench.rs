@@ -607,6 +607,12 @@ impl TvcBench {
                 self.stand.ema_mut(actuator).set_external_voltage_demand(Some(volts_dq));
             }
             Inbound::VoltageDemand { .. } => {}
+            Inbound::PhaseVoltageDemand { actuator, volts_abc }
+                if self.cut_points[actuator] == CutPoint::DriveVoltage =>
+            {
+                self.stand.ema_mut(actuator).set_external_phase_voltage_demand(Some(volts_abc));
+            }
+            Inbound::PhaseVoltageDemand { .. } => {}
             Inbound::Fault { index, active } => {
                 // An index beyond the scenario is ignored (counted as a fault command only).
                 if let Some(f) = self.faults.as_mut() {

@@ -419,6 +419,7 @@ enum Sink {
     YawCmdDeg,
     TorqueDemandNM(usize),
     CurrentDemandA(usize),
+    PhaseVoltageV(usize, usize),
     VoltageDV(usize),
     VoltageQV(usize),
     FaultIndex,
@@ -426,7 +427,7 @@ enum Sink {
 }
 
 /// Every name a `to` may use, and what it drives.
-pub const SINK_NAMES: [&str; 12] = [
+pub const SINK_NAMES: [&str; 18] = [
     "gimbal.pitch_cmd_deg",
     "gimbal.yaw_cmd_deg",
     "ema1.torque_demand_n_m",
@@ -439,9 +440,15 @@ pub const SINK_NAMES: [&str; 12] = [
     "fault.active",
     "ema1.current_demand_a",
     "ema2.current_demand_a",
+    "ema1.voltage_a_v",
+    "ema1.voltage_b_v",
+    "ema1.voltage_c_v",
+    "ema2.voltage_a_v",
+    "ema2.voltage_b_v",
+    "ema2.voltage_c_v",
 ];
 
-const SINKS: [Sink; 12] = [
+const SINKS: [Sink; 18] = [
     Sink::PitchCmdDeg,
     Sink::YawCmdDeg,
     Sink::TorqueDemandNM(0),
@@ -454,11 +461,18 @@ const SINKS: [Sink; 12] = [
     Sink::FaultActive,
     Sink::CurrentDemandA(0),
     Sink::CurrentDemandA(1),
+    Sink::PhaseVoltageV(0, 0),
+    Sink::PhaseVoltageV(0, 1),
+    Sink::PhaseVoltageV(0, 2),
+    Sink::PhaseVoltageV(1, 0),
+    Sink::PhaseVoltageV(1, 1),
+    Sink::PhaseVoltageV(1, 2),
 ];
 
 /// The inputs that only make sense together in one message (a command is a pitch and a
-/// yaw, a voltage demand a d and a q component, a fault switch an index and a state).
-const SINK_GROUPS: [[usize; 2]; 4] = [[0, 1], [4, 5], [6, 7], [8, 9]];
+/// yaw, a voltage demand its d and q or its three phase components, a fault switch an index
+/// and a state).
+const SINK_GROUPS: [&[usize]; 6] = [&[0, 1], &[4, 5], &[6, 7], &[8, 9], &[12, 13, 14], &[15, 16, 17]];
 
 #[derive(Debug)]
 struct RxSignal {
@@ -639,8 +653,9 @@ impl MappedProtocol {
                 });
             }
             for group in SINK_GROUPS {
-                if drives[group[0]] != drives[group[1]] {
-                    let (have, lack) = if drives[group[0]] { (group[0], group[1]) } else { (group[1], group[0]) };
+                let have = group.iter().find(|&&s| drives[s]);
+                let lack = group.iter().find(|&&s| !drives[s]);
+                if let (Some(&have), Some(&lack)) = (have, lack) {
                     return Err(place.error(
                         format!("{key}.signals"),
                         format!("`{}` needs `{}` in the same message", SINK_NAMES[have], SINK_NAMES[lack]),
@@ -648,6 +663,11 @@ impl MappedProtocol {
                 }
             }
             for k in 0..2 {
+                if drives[4 + 2 * k] && drives[12 + 3 * k] {
+                    return Err(
+                        place.error(format!("{key}.signals"), format!("ema{} gets both dq and phase voltages", k + 1))
+                    );
+                }
                 if drives[10 + k] && drives[2 + k] {
                     return Err(place.error(
                         format!("{key}.signals"),
@@ -845,6 +865,11 @@ impl MappedProtocol {
             if r.drives[10 + k] {
                 let torque_n_m = self.torque_constants_n_m_per_a[k] * values[10 + k];
                 inbound(Inbound::TorqueDemand { actuator: k, torque_n_m });
+                demand = true;
+            }
+            if r.drives[12 + 3 * k] {
+                let v = &values[12 + 3 * k..15 + 3 * k];
+                inbound(Inbound::PhaseVoltageDemand { actuator: k, volts_abc: [v[0], v[1], v[2]] });
                 demand = true;
             }
             if r.drives[4 + 2 * k] {

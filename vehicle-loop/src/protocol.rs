@@ -89,6 +89,13 @@ pub enum Inbound {
         /// `[v_d, v_q]`, V.
         volts_dq: [f64; 2],
     },
+    /// Phase voltages from actuator `actuator`'s board (a user protocol's `emaN.voltage_a_v` …).
+    PhaseVoltageDemand {
+        /// 0: EMA1, 1: EMA2.
+        actuator: usize,
+        /// `[v_a, v_b, v_c]`, V.
+        volts_abc: [f64; 3],
+    },
     /// Switch fault `index` of the configuration on or off (`FAULT_CMD`).
     Fault {
         /// Index in the `[[fault]]` list.

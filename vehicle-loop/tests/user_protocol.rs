@@ -556,3 +556,51 @@ signals = [
     let err = MappedProtocol::new(Database::from_dbc_str(dbc).unwrap(), &file, ctx(kts)).unwrap_err();
     assert!(err.to_string().contains("both a torque and a current demand"), "{err}");
 }
+
+/// A `drive_voltage` board that sends phase voltages: the three come as one request; a
+/// message with only some of them, or with dq and phase voltages for one actuator, is refused.
+#[test]
+fn phase_voltage_demands_are_routed_whole() {
+    let dbc = "BO_ 288 VOLT: 6 B\n SG_ Va : 0|16@1- (0.01,0) [-300|300] \"V\" S\n SG_ Vb : 16|16@1- (0.01,0) [-300|300] \"V\" S\n SG_ Vc : 32|16@1- (0.01,0) [-300|300] \"V\" S\n";
+    let mapping = r#"
+[[rx]]
+message = "VOLT"
+signals = [
+    { signal = "Va", to = "ema2.voltage_a_v" },
+    { signal = "Vb", to = "ema2.voltage_b_v" },
+    { signal = "Vc", to = "ema2.voltage_c_v" },
+]
+"#;
+    let ctx = MappingContext {
+        period_s: 0.001,
+        max_counter_jump: 2,
+        has_vehicle: false,
+        torque_constants_n_m_per_a: [None, None],
+        file: "volt.toml",
+    };
+    let load = |text: &str| {
+        MappedProtocol::new(Database::from_dbc_str(dbc).unwrap(), &MappingFile::from_toml(text, "volt.toml")?, ctx)
+    };
+    let mut p = load(mapping).unwrap();
+    let msg = p.database().message("VOLT").unwrap().clone();
+    let mut f = msg.new_frame();
+    for (name, v) in [("Va", 12.0), ("Vb", -7.5), ("Vc", -4.5)] {
+        msg.signal(name).unwrap().encode(f.data_mut(), v);
+    }
+    let (kind, inbounds) = p.receive(&rx(f));
+    assert_eq!(kind, FrameKind::Command);
+    let got: Vec<_> = inbounds.iter().collect();
+    assert_eq!(
+        got,
+        [vehicle_loop::protocol::Inbound::PhaseVoltageDemand { actuator: 1, volts_abc: [12.0, -7.5, -4.5] }]
+    );
+    let partial = mapping.replace("    { signal = \"Vc\", to = \"ema2.voltage_c_v\" },\n", "");
+    let err = load(&partial).unwrap_err().to_string();
+    assert!(err.contains("`ema2.voltage_a_v` needs `ema2.voltage_c_v`"), "{err}");
+    let mixed = mapping.replace(
+        "signals = [\n",
+        "signals = [\n    { signal = \"Va\", to = \"ema2.voltage_d_v\" },\n    { signal = \"Vb\", to = \"ema2.voltage_q_v\" },\n",
+    );
+    let err = load(&mixed).unwrap_err().to_string();
+    assert!(err.contains("ema2 gets both dq and phase voltages"), "{err}");
+}
