@@ -412,21 +412,7 @@ fn vehicle_value(v: &VehicleTelemetry, i: usize) -> f64 {
     }
 }
 
-/// A simulator input a received signal drives.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Sink {
-    PitchCmdDeg,
-    YawCmdDeg,
-    TorqueDemandNM(usize),
-    CurrentDemandA(usize),
-    PhaseVoltageV(usize, usize),
-    VoltageDV(usize),
-    VoltageQV(usize),
-    FaultIndex,
-    FaultActive,
-}
-
-/// Every name a `to` may use, and what it drives.
+/// Every name a `to` may use.
 pub const SINK_NAMES: [&str; 18] = [
     "gimbal.pitch_cmd_deg",
     "gimbal.yaw_cmd_deg",
@@ -448,36 +434,32 @@ pub const SINK_NAMES: [&str; 18] = [
     "ema2.voltage_c_v",
 ];
 
-const SINKS: [Sink; 18] = [
-    Sink::PitchCmdDeg,
-    Sink::YawCmdDeg,
-    Sink::TorqueDemandNM(0),
-    Sink::TorqueDemandNM(1),
-    Sink::VoltageDV(0),
-    Sink::VoltageQV(0),
-    Sink::VoltageDV(1),
-    Sink::VoltageQV(1),
-    Sink::FaultIndex,
-    Sink::FaultActive,
-    Sink::CurrentDemandA(0),
-    Sink::CurrentDemandA(1),
-    Sink::PhaseVoltageV(0, 0),
-    Sink::PhaseVoltageV(0, 1),
-    Sink::PhaseVoltageV(0, 2),
-    Sink::PhaseVoltageV(1, 0),
-    Sink::PhaseVoltageV(1, 1),
-    Sink::PhaseVoltageV(1, 2),
-];
+// Indices into SINK_NAMES, by what they drive.
+const PITCH_CMD: usize = 0;
+const YAW_CMD: usize = 1;
+const TORQUE: [usize; 2] = [2, 3];
+const VOLTAGE_DQ: [[usize; 2]; 2] = [[4, 5], [6, 7]];
+const FAULT_INDEX: usize = 8;
+const FAULT_ACTIVE: usize = 9;
+const CURRENT: [usize; 2] = [10, 11];
+const VOLTAGE_ABC: [[usize; 3]; 2] = [[12, 13, 14], [15, 16, 17]];
 
 /// The inputs that only make sense together in one message (a command is a pitch and a
 /// yaw, a voltage demand its d and q or its three phase components, a fault switch an index
 /// and a state).
-const SINK_GROUPS: [&[usize]; 6] = [&[0, 1], &[4, 5], &[6, 7], &[8, 9], &[12, 13, 14], &[15, 16, 17]];
+const SINK_GROUPS: [&[usize]; 6] = [
+    &[PITCH_CMD, YAW_CMD],
+    &VOLTAGE_DQ[0],
+    &VOLTAGE_DQ[1],
+    &[FAULT_INDEX, FAULT_ACTIVE],
+    &VOLTAGE_ABC[0],
+    &VOLTAGE_ABC[1],
+];
 
 #[derive(Debug)]
 struct RxSignal {
     signal: usize,
-    /// Index into [`SINKS`].
+    /// Index into [`SINK_NAMES`].
     sink: usize,
     scale: f64,
     offset: f64,
@@ -491,8 +473,8 @@ struct RxMessage {
     sync_counter: Option<usize>,
     last_sync_counter: Option<u64>,
     signals: Vec<RxSignal>,
-    /// Which of [`SINKS`] the message drives.
-    drives: [bool; SINKS.len()],
+    /// Which of [`SINK_NAMES`] the message drives.
+    drives: [bool; SINK_NAMES.len()],
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -629,7 +611,7 @@ impl MappedProtocol {
                 m.signal_index(name)
                     .ok_or_else(|| place.error(k, format!("message `{}` has no signal `{name}`", m.name)))
             };
-            let mut drives = [false; SINKS.len()];
+            let mut drives = [false; SINK_NAMES.len()];
             let mut signals = Vec::with_capacity(r.signals.len());
             for (j, s) in r.signals.iter().enumerate() {
                 let skey = format!("{key}.signals[{j}]");
@@ -663,18 +645,18 @@ impl MappedProtocol {
                 }
             }
             for k in 0..2 {
-                if drives[4 + 2 * k] && drives[12 + 3 * k] {
+                if drives[VOLTAGE_DQ[k][0]] && drives[VOLTAGE_ABC[k][0]] {
                     return Err(
                         place.error(format!("{key}.signals"), format!("ema{} gets both dq and phase voltages", k + 1))
                     );
                 }
-                if drives[10 + k] && drives[2 + k] {
+                if drives[CURRENT[k]] && drives[TORQUE[k]] {
                     return Err(place.error(
                         format!("{key}.signals"),
                         format!("ema{} gets both a torque and a current demand", k + 1),
                     ));
                 }
-                if drives[10 + k] && ctx.torque_constants_n_m_per_a[k].is_none() {
+                if drives[CURRENT[k]] && ctx.torque_constants_n_m_per_a[k].is_none() {
                     return Err(place.error(
                         format!("{key}.signals"),
                         format!(
@@ -846,34 +828,34 @@ impl MappedProtocol {
                 return FrameKind::Other;
             }
         }
-        let mut values = [0.0; SINKS.len()];
+        let mut values = [0.0; SINK_NAMES.len()];
         for s in &r.signals {
             values[s.sink] = (m.signals[s.signal].decode(frame.data()) - s.offset) / s.scale;
         }
         let mut kind = FrameKind::Other;
-        if r.drives[0] {
+        if r.drives[PITCH_CMD] {
             self.counters.cmd_accepted += 1;
-            inbound(Inbound::Command(TvcCommand { pitch_deg: values[0], yaw_deg: values[1] }));
+            inbound(Inbound::Command(TvcCommand { pitch_deg: values[PITCH_CMD], yaw_deg: values[YAW_CMD] }));
             kind = FrameKind::Command;
         }
         let mut demand = false;
         for k in 0..2 {
-            if r.drives[2 + k] {
-                inbound(Inbound::TorqueDemand { actuator: k, torque_n_m: values[2 + k] });
+            if r.drives[TORQUE[k]] {
+                inbound(Inbound::TorqueDemand { actuator: k, torque_n_m: values[TORQUE[k]] });
                 demand = true;
             }
-            if r.drives[10 + k] {
-                let torque_n_m = self.torque_constants_n_m_per_a[k] * values[10 + k];
+            if r.drives[CURRENT[k]] {
+                let torque_n_m = self.torque_constants_n_m_per_a[k] * values[CURRENT[k]];
                 inbound(Inbound::TorqueDemand { actuator: k, torque_n_m });
                 demand = true;
             }
-            if r.drives[12 + 3 * k] {
-                let v = &values[12 + 3 * k..15 + 3 * k];
-                inbound(Inbound::PhaseVoltageDemand { actuator: k, volts_abc: [v[0], v[1], v[2]] });
+            if r.drives[VOLTAGE_ABC[k][0]] {
+                let volts_abc = VOLTAGE_ABC[k].map(|i| values[i]);
+                inbound(Inbound::PhaseVoltageDemand { actuator: k, volts_abc });
                 demand = true;
             }
-            if r.drives[4 + 2 * k] {
-                inbound(Inbound::VoltageDemand { actuator: k, volts_dq: [values[4 + 2 * k], values[5 + 2 * k]] });
+            if r.drives[VOLTAGE_DQ[k][0]] {
+                inbound(Inbound::VoltageDemand { actuator: k, volts_dq: VOLTAGE_DQ[k].map(|i| values[i]) });
                 demand = true;
             }
         }
@@ -881,12 +863,12 @@ impl MappedProtocol {
             self.counters.demand_accepted += 1;
             kind = FrameKind::Command;
         }
-        if r.drives[8] {
+        if r.drives[FAULT_INDEX] {
             self.counters.fault_cmds += 1;
             // A fault index is a small whole number; anything else switches nothing.
-            let index = values[8].round();
+            let index = values[FAULT_INDEX].round();
             if (0.0..=f64::from(u8::MAX)).contains(&index) {
-                inbound(Inbound::Fault { index: index as u8, active: values[9] != 0.0 });
+                inbound(Inbound::Fault { index: index as u8, active: values[FAULT_ACTIVE] != 0.0 });
             }
         }
         if r.sync {
