@@ -14,6 +14,12 @@
 //! period per executed cycle. The [`OverrunPolicy`] decides whether the run goes
 //! on (`skip`), stops at the first overrun (`halt`) or after N of them (`allow N`).
 //!
+//! An interface deleted and re-created during a run (a USB adapter replugged) costs the bus
+//! its socket; the backend gets a new one off the loop's thread and the loop swaps it in at a
+//! cycle boundary ([`Bus::swap_in_reopened`]), counted in [`BusCounters::bus_reopened`]. The
+//! stepped clock loses no cycle to it: it waits for the next SYNC, which arrives on the new
+//! socket.
+//!
 //! Measured per run, without allocating on the loop's path: wake-up latency,
 //! compute time, RX-to-TX latency (kernel receive timestamp of a command to the
 //! telemetry sent in answer) and the inter-arrival time of each periodic message.
@@ -171,6 +177,9 @@ pub struct BusCounters {
     pub controller: crate::bus::ErrorFrameCounts,
     /// Frames the kernel dropped before the loop read them (receive queue full).
     pub rx_kernel_drops: u64,
+    /// Times the loop took a socket reopened on its interface after the interface was deleted
+    /// and re-created ([`Bus::swap_in_reopened`]).
+    pub bus_reopened: u64,
 }
 
 /// What a run did.
@@ -325,6 +334,7 @@ impl<B: Bus> Runner<B> {
             self.wait_for(deadline);
             let woke = monotonic_ns();
             let wake_latency_ns = u64::try_from(woke - deadline).unwrap_or(0);
+            self.swap_point();
             for _ in 0..MAX_RX_PER_CYCLE {
                 match self.bus.try_recv() {
                     Ok(Some(rx)) => {
@@ -439,6 +449,9 @@ impl<B: Bus> Runner<B> {
                 Ok(None) => {}
                 Err(_) => self.counters.rx_errors += 1,
             }
+            // Nothing to read: a socket reopened on a re-created interface is taken here, so the
+            // SYNC the peer sends to the new interface is the next one read.
+            self.swap_point();
             if limits.stop.is_some_and(|flag| flag.load(Ordering::Relaxed)) {
                 return Err(StopReason::Signal);
             }
@@ -456,6 +469,15 @@ impl<B: Bus> Runner<B> {
             if self.bus.is_closed() {
                 return Err(StopReason::PeerClosed);
             }
+        }
+    }
+
+    /// Where a bus that lost its interface takes its new socket: at the start of a realtime
+    /// cycle, and while the stepped clock waits for SYNC (between cycles, so model time goes
+    /// on from the cycle it stopped at). One atomic load when nothing happened.
+    fn swap_point(&mut self) {
+        if self.bus.swap_in_reopened() {
+            self.counters.bus_reopened += 1;
         }
     }
 
@@ -572,6 +594,116 @@ mod tests {
         assert_eq!(report.timing.wake_latency_ns.count, 0);
         let echoed: Vec<u8> = std::iter::from_fn(|| peer.try_recv().unwrap()).map(|rx| rx.frame.data()[0]).collect();
         assert_eq!(echoed, vec![0, 1]);
+    }
+
+    /// A bus whose interface goes away: once `old` has nothing more to read it reports
+    /// [`BusError::InterfaceGone`] once and is dead (nothing received, sends fail) until the
+    /// swap point "reopens" it after `polls_until_reopen` calls; from then on it is `new`.
+    struct Replugged {
+        old: LoopbackBus,
+        new: LoopbackBus,
+        state: Socket,
+        polls_until_reopen: u32,
+        swap_calls: u32,
+    }
+
+    #[derive(Clone, Copy, PartialEq)]
+    enum Socket {
+        Old,
+        Gone,
+        New,
+    }
+
+    impl Replugged {
+        fn new(old: LoopbackBus, new: LoopbackBus, polls_until_reopen: u32) -> Self {
+            Replugged { old, new, state: Socket::Old, polls_until_reopen, swap_calls: 0 }
+        }
+    }
+
+    impl Bus for Replugged {
+        fn try_recv(&mut self) -> Result<Option<RxFrame>, BusError> {
+            match self.state {
+                Socket::Old => match self.old.try_recv()? {
+                    Some(rx) => Ok(Some(rx)),
+                    None => {
+                        self.state = Socket::Gone;
+                        Err(BusError::InterfaceGone)
+                    }
+                },
+                Socket::Gone => Ok(None),
+                Socket::New => self.new.try_recv(),
+            }
+        }
+        fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
+            match self.state {
+                Socket::Old => self.old.send(frame),
+                Socket::Gone => Err(BusError::InterfaceGone),
+                Socket::New => self.new.send(frame),
+            }
+        }
+        fn wait_readable(&mut self, timeout: Duration) -> Result<bool, BusError> {
+            std::thread::sleep(timeout.min(Duration::from_millis(1)));
+            Ok(false)
+        }
+        fn swap_in_reopened(&mut self) -> bool {
+            self.swap_calls += 1;
+            if self.state != Socket::Gone {
+                return false;
+            }
+            if self.polls_until_reopen > 0 {
+                self.polls_until_reopen -= 1;
+                return false;
+            }
+            self.state = Socket::New;
+            true
+        }
+    }
+
+    /// Two SYNCs on the old interface, then it is gone; the peer sends two more SYNCs and a
+    /// command to the new one: the stepped run does four cycles with no index lost or repeated,
+    /// counts one reopening and one receive error, and the command acts in its cycle.
+    #[test]
+    fn a_reopened_bus_is_swapped_in_between_stepped_cycles_and_counted() {
+        let (old, mut old_peer) = LoopbackBus::pair(16);
+        let (new, mut new_peer) = LoopbackBus::pair(16);
+        old_peer.send(&sync()).unwrap();
+        old_peer.send(&sync()).unwrap();
+        new_peer.send(&sync()).unwrap();
+        new_peer.send(&Frame::new(CanId::Standard(0x100), &[5]).unwrap()).unwrap();
+        new_peer.send(&sync()).unwrap();
+        let bus = Replugged::new(old, new, 3);
+        let stepped = ClockMode::Stepped { sync_timeout: Duration::from_secs(5) };
+        let mut runner = Runner::new(bus, stepped, Duration::from_millis(1), None);
+        let mut system = Recorder::default();
+        let report = runner.run(&mut system, RunLimits { max_cycles: Some(4), stop: None });
+        assert_eq!((report.stop_reason, report.cycles), (StopReason::Duration, 4));
+        assert_eq!(system.seen, vec![(0, 0), (1, 0), (2, 0), (3, 5)]);
+        assert_eq!((report.bus.bus_reopened, report.bus.rx_errors, report.bus.tx_errors), (1, 1, 0));
+        let echoed = |peer: &mut LoopbackBus| -> Vec<u8> {
+            std::iter::from_fn(|| peer.try_recv().unwrap()).map(|rx| rx.frame.data()[0]).collect()
+        };
+        assert_eq!(echoed(&mut old_peer), vec![0, 1]);
+        assert_eq!(echoed(&mut new_peer), vec![2, 3]);
+    }
+
+    /// Under the realtime clock the swap point is polled once per cycle; until the new socket
+    /// comes, the cycles go on and their sends fail (counted), then they go to the new socket.
+    #[test]
+    fn the_realtime_loop_polls_the_swap_point_once_per_cycle() {
+        let (old, _old_peer) = LoopbackBus::pair(16);
+        let (new, mut new_peer) = LoopbackBus::pair(64);
+        let bus = Replugged::new(old, new, 2);
+        let mut runner = Runner::new(bus, ClockMode::Realtime, Duration::from_millis(1), None);
+        let report = runner.run(&mut Recorder::default(), RunLimits { max_cycles: Some(6), stop: None });
+        assert_eq!(report.cycles, 6);
+        assert_eq!(runner.bus.swap_calls, 6);
+        // Cycle 0 reads the error; the swap point says "not yet" in cycles 1 and 2 and swaps in
+        // cycle 3 (its sends, and those of 4 and 5, reach the new peer).
+        assert_eq!((report.bus.bus_reopened, report.bus.rx_errors), (1, 1));
+        assert_eq!((report.bus.tx_errors, report.bus.tx_frames), (3, 3));
+        let echoed: Vec<u8> =
+            std::iter::from_fn(|| new_peer.try_recv().unwrap()).map(|rx| rx.frame.data()[0]).collect();
+        assert_eq!(echoed, vec![3, 4, 5]);
     }
 
     #[test]

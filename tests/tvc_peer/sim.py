@@ -3,6 +3,9 @@
 The contract: once its bus is open the simulator prints one stdout line
 ``tvc-hil ready bus=<iface> clock=<stepped|realtime> period_s=<p>``; nothing may be sent before
 it. With ``--duration D`` a stepped run ends after round(D/T) cycles, writes its outputs and exits 0.
+When its interface is deleted and re-created during a run, the simulator prints
+``tvc-hil bus reopened bus=<iface> count=<n>`` once its socket on the new interface is open:
+frames sent from then on reach it (before, they are lost).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
 READY_PREFIX = "tvc-hil ready"
+REOPENED_PREFIX = "tvc-hil bus reopened"
 
 
 class SimError(RuntimeError):
@@ -36,10 +40,10 @@ class SimResult:
                 f"\n--- stderr ---\n{self.stderr[-4000:]}")
 
 
-def parse_ready(line: str) -> Dict[str, str]:
+def parse_ready(line: str, prefix: str = READY_PREFIX) -> Dict[str, str]:
     """``tvc-hil ready bus=vcan0 clock=stepped period_s=0.001`` -> {"bus": ..., ...}."""
     fields = {}
-    for token in line[len(READY_PREFIX):].split():
+    for token in line[len(prefix):].split():
         key, sep, value = token.partition("=")
         if sep:
             fields[key] = value
@@ -111,6 +115,23 @@ class SimProcess:
             if line.startswith(READY_PREFIX):
                 self.ready = parse_ready(line.strip())
                 return self.ready
+
+    def wait_line(self, prefix: str, timeout: float) -> Dict[str, str]:
+        """After start(): wait for the next stdout line starting with `prefix` (e.g.
+        REOPENED_PREFIX); returns its key=value fields."""
+        deadline = time.monotonic() + timeout
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise SimError(f"no '{prefix}' line on stdout within {timeout} s\n{self.output_so_far()}")
+            try:
+                line = self._stdout_lines.get(timeout=remaining)
+            except queue.Empty:
+                continue
+            if line is None:
+                raise SimError(f"simulator stdout closed before a '{prefix}' line\n{self.output_so_far()}")
+            if line.startswith(prefix):
+                return parse_ready(line.strip(), prefix)
 
     def wait(self, timeout: float = 60.0) -> SimResult:
         """Wait for the process to exit; returns its exit code and output."""

@@ -440,7 +440,13 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         let standin = handle.join().ok();
         (execution, standin)
     } else {
-        let bus = SocketCanBus::open(&plan.iface)?;
+        // Printed by the bus's watcher thread (never the loop's) once a socket is open on the
+        // re-created interface: a peer may send from then on (see tests/tvc_peer/sim.py).
+        let iface = plan.iface.clone();
+        let bus = SocketCanBus::open_with_notice(&plan.iface, move |count| {
+            println!("tvc-hil bus reopened bus={iface} count={count}");
+            let _ = std::io::stdout().flush();
+        })?;
         if let (false, Some(message)) = (bus.fd_capable(), bench.protocol().fd_message()) {
             return Err(AppError::Usage(format!(
                 "interface {} carries classic CAN only (MTU 16), but message {message} is CAN FD; \
@@ -713,8 +719,11 @@ fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
         println!("rx: {} frames dropped by the kernel (the socket's receive queue was full)", r.bus.rx_kernel_drops);
     }
     let c = r.bus.controller;
-    if c.error_frames > 0 {
-        println!("bus: {} controller error frames, {} bus-off, {} restarts", c.error_frames, c.bus_off, c.restarted);
+    if c.error_frames > 0 || r.bus.bus_reopened > 0 {
+        println!(
+            "bus: {} controller error frames, {} bus-off, {} restarts, {} reopened (interface re-created)",
+            c.error_frames, c.bus_off, c.restarted, r.bus.bus_reopened
+        );
     }
     println!(
         "tx: {} frames, {} queue full, {} errors, {} over the per-cycle queue, {} values clamped to the DBC range",
@@ -831,6 +840,7 @@ fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Resul
             "error_frames": r.bus.controller.error_frames,
             "bus_off": r.bus.controller.bus_off,
             "bus_restarts": r.bus.controller.restarted,
+            "bus_reopened": r.bus.bus_reopened,
             "errors": r.bus.rx_errors,
         },
         "tx": {

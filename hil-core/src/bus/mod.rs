@@ -53,9 +53,16 @@ pub enum BusError {
     /// The transmit queue is full (ENOBUFS / EAGAIN); the frame was not sent.
     #[error("transmit queue full")]
     TxQueueFull,
-    /// The interface is down or gone (ENETDOWN / ENXIO / ENODEV at run time).
+    /// The interface is down (ENETDOWN at run time: reported once each time the link goes
+    /// down; the same socket works again once it is up).
     #[error("interface is down")]
     InterfaceDown,
+    /// The interface the socket was bound to is gone (ENODEV / ENXIO at run time: deleted, e.g.
+    /// a USB adapter unplugged or its driver reloaded). The socket never works again; the
+    /// SocketCAN backend opens a new one once an interface of that name exists
+    /// ([`Bus::swap_in_reopened`]).
+    #[error("interface is gone (deleted)")]
+    InterfaceGone,
     /// A frame the backend cannot carry (e.g. CAN FD on a classic socket).
     #[error("frame not supported by this bus: {0}")]
     Unsupported(&'static str),
@@ -95,6 +102,13 @@ pub trait Bus {
     /// them said bus-off, since start.
     fn error_frames(&self) -> ErrorFrameCounts {
         ErrorFrameCounts::default()
+    }
+    /// The loop's swap point after [`BusError::InterfaceGone`]: when the backend has a new
+    /// socket ready on the re-created interface, use it from now on and return true. The
+    /// loop calls it once per cycle (and while the stepped clock waits for SYNC), so it must
+    /// cost no more than an atomic load while nothing is waiting, and never allocate or block.
+    fn swap_in_reopened(&mut self) -> bool {
+        false
     }
 }
 
