@@ -77,6 +77,10 @@ pub struct RunArgs {
     /// Write signals.csv, tx_frames.jsonl, timing.csv and summary.json here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// A fault scenario: a TOML file of `[[fault]]` tables (time-tagged or switched over CAN),
+    /// used instead of the config's own `[[fault]]` list.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
     /// Stepped clock: stop after this long without a SYNC frame, s (default: the
     /// config's loop.sync_timeout_s).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
@@ -183,6 +187,8 @@ struct RunPlan {
     config_name: String,
     /// The configuration's text, as read (copied into the run directory).
     config_text: String,
+    /// The `--scenario` file's text, when given (copied into the run directory).
+    scenario_text: Option<String>,
     overrun_policy: OverrunPolicy,
     rt_request: RtRequest,
 }
@@ -191,12 +197,23 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
     if args.compare_cyclictest && args.out.is_none() {
         return Err(AppError::Usage("--compare-cyclictest needs --out DIR (it writes cyclictest.json there)".into()));
     }
-    let (config, config_text) = match &args.config {
+    let (mut config, config_text) = match &args.config {
         Some(path) => {
             let config = BenchConfig::from_file(path)?;
             (config, std::fs::read_to_string(path).unwrap_or_default())
         }
         None => (BenchConfig::embedded()?, crate::config::DEFAULT_CONFIG_TOML.to_string()),
+    };
+    let scenario_text = match &args.scenario {
+        Some(path) => {
+            let file = path.display().to_string();
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| ConfigError::Read { file: file.clone(), reason: e.to_string() })?;
+            config.fault = crate::config::scenario_from_toml(&text, &file)?;
+            config.validate().map_err(|e| ConfigError::Key { file, key: e.field, reason: e.reason })?;
+            Some(text)
+        }
+        None => None,
     };
     let period = config.loop_.period_s;
     let duration = args.duration.unwrap_or(config.loop_.duration_s);
@@ -249,6 +266,7 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
         overrun_policy: args.overrun.unwrap_or(config.loop_.overrun_policy),
         rt_request,
         config_text,
+        scenario_text,
         cycles,
         sync_timeout: Duration::from_secs_f64(sync_timeout_s),
         database,
@@ -361,6 +379,9 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).map_err(|e| AppError::Output(format!("--out {}: {e}", dir.display())))?;
         write_file(&dir.join("config.toml"), &plan.config_text)?;
+        if let Some(text) = &plan.scenario_text {
+            write_file(&dir.join("scenario.toml"), text)?;
+        }
     }
     if let (ClockKind::Realtime, Some(cpu)) = (plan.clock, plan.rt_request.cpu) {
         // The log writer and the stand-in, created below, inherit this: they keep off the

@@ -511,6 +511,36 @@ pub struct BenchConfig {
     pub fault: Vec<crate::faults::FaultConfig>,
 }
 
+/// A `--scenario` file: only `[[fault]]` tables.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    #[serde(default)]
+    fault: Vec<crate::faults::FaultConfig>,
+}
+
+/// The fault list of a scenario file's TOML text; `file` names it in errors.
+pub fn scenario_from_toml(text: &str, file: &str) -> Result<Vec<crate::faults::FaultConfig>, ConfigError> {
+    parse_toml::<ScenarioFile>(text, file).map(|s| s.fault)
+}
+
+/// Deserialize TOML text; a syntax error or a bad key names `file`, the dotted key and why.
+pub(crate) fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, file: &str) -> Result<T, ConfigError> {
+    let deserializer = toml::Deserializer::parse(text).map_err(|e| ConfigError::Key {
+        file: file.to_string(),
+        key: "(syntax)".to_string(),
+        reason: one_line(&e.to_string()),
+    })?;
+    serde_path_to_error::deserialize(deserializer).map_err(|e| {
+        let key = e.path().to_string();
+        ConfigError::Key {
+            file: file.to_string(),
+            key: if key.is_empty() || key == "." { "(top level)".to_string() } else { key },
+            reason: one_line(&e.into_inner().to_string()),
+        }
+    })
+}
+
 impl BenchConfig {
     /// The embedded default.
     pub fn embedded() -> Result<Self, ConfigError> {
@@ -533,19 +563,7 @@ impl BenchConfig {
 
     /// Parse and check TOML text; `file` names it in errors.
     pub fn from_toml(text: &str, file: &str) -> Result<Self, ConfigError> {
-        let deserializer = toml::Deserializer::parse(text).map_err(|e| ConfigError::Key {
-            file: file.to_string(),
-            key: "(syntax)".to_string(),
-            reason: one_line(&e.to_string()),
-        })?;
-        let config: BenchConfig = serde_path_to_error::deserialize(deserializer).map_err(|e| {
-            let key = e.path().to_string();
-            ConfigError::Key {
-                file: file.to_string(),
-                key: if key.is_empty() || key == "." { "(top level)".to_string() } else { key },
-                reason: one_line(&e.into_inner().to_string()),
-            }
-        })?;
+        let config: BenchConfig = parse_toml(text, file)?;
         config.validate().map_err(|e| ConfigError::Key { file: file.to_string(), key: e.field, reason: e.reason })?;
         Ok(config)
     }
@@ -688,7 +706,7 @@ fn non_negative(field: &str, v: f64) -> Result<(), ParamError> {
 }
 
 /// toml's messages span several lines (with a source excerpt); keep them readable in one.
-pub(crate) fn one_line(message: &str) -> String {
+fn one_line(message: &str) -> String {
     message.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
 }
 

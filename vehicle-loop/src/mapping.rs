@@ -185,19 +185,7 @@ impl MappingFile {
 
     /// Parse TOML text; `file` names it in errors.
     pub fn from_toml(text: &str, file: &str) -> Result<MappingFile, ConfigError> {
-        let deserializer = toml::Deserializer::parse(text).map_err(|e| ConfigError::Key {
-            file: file.to_string(),
-            key: "(syntax)".to_string(),
-            reason: crate::config::one_line(&e.to_string()),
-        })?;
-        serde_path_to_error::deserialize(deserializer).map_err(|e| {
-            let key = e.path().to_string();
-            ConfigError::Key {
-                file: file.to_string(),
-                key: if key.is_empty() || key == "." { "(top level)".to_string() } else { key },
-                reason: crate::config::one_line(&e.into_inner().to_string()),
-            }
-        })
+        crate::config::parse_toml(text, file)
     }
 }
 

@@ -412,3 +412,40 @@ fn a_user_protocol_runs_and_its_mistakes_are_refused() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `--scenario FILE` replaces the config's fault list with the file's `[[fault]]` tables
+/// (copied into the run directory); a bad scenario names its own file and key.
+#[test]
+fn a_scenario_file_brings_its_faults() {
+    let dir = std::env::temp_dir().join(format!("tvc-hil-scenario-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = dir.join("lvdt-drift.toml");
+    let text = "[[fault]]\nname = \"lvdt\"\nkind = \"sensor_bias\"\ntarget = \"EMA2\"\nat_s = 0.1\nuntil_s = 0.25\nvalue = 1e-3\n\n\
+                [[fault]]\nname = \"sticky\"\nkind = \"friction\"\ntarget = \"EMA1\"\nvalue = 100.0\n";
+    std::fs::write(&scenario, text).unwrap();
+    let out_dir = dir.join("run");
+    let (code, out, err) = run(&[
+        "run",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--duration",
+        "0.3",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    // 0.1 s to 0.25 s at 1 ms: 150 cycles; the friction is only switched over CAN (no at_s).
+    assert!(out.contains("fault lvdt (SensorBias on EMA2): 1 activations, 150 cycles active"), "{out}");
+    assert!(out.contains("fault sticky (Friction on EMA1): 0 activations"), "{out}");
+    assert_eq!(std::fs::read_to_string(out_dir.join("scenario.toml")).unwrap(), text);
+
+    std::fs::write(&scenario, text.replace("kind = \"friction\"", "kind = \"frictions\"")).unwrap();
+    let (code, _, err) = run(&["run", "--scenario", scenario.to_str().unwrap(), "--duration", "0.01"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("lvdt-drift.toml") && err.contains("fault[1].kind") && err.contains("frictions"), "{err}");
+    std::fs::write(&scenario, "[watchdog]\ncommand_timeout_s = 1.0\n").unwrap();
+    let (code, _, err) = run(&["run", "--scenario", scenario.to_str().unwrap(), "--duration", "0.01"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("unknown field") && err.contains("watchdog"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
