@@ -145,6 +145,23 @@ impl Frame {
 mod tests {
     use super::*;
 
+    /// A short frame may be FD (and switch bit rate); a long one always is; a classic frame
+    /// never switches bit rate.
+    #[test]
+    fn fd_and_bit_rate_switch_flags() {
+        let id = CanId::Extended(0x18FF_1010);
+        let short = Frame::zeroed(id, 8).unwrap();
+        assert!(!short.is_fd() && !short.is_brs());
+        assert!(!short.with_fd(false, true).is_brs(), "BRS needs FD");
+        let fd = short.with_fd(true, true);
+        assert!(fd.is_fd() && fd.is_brs());
+        assert!(fd.with_fd(true, false).is_fd() && !fd.with_fd(true, false).is_brs());
+        let long = Frame::zeroed(id, 64).unwrap();
+        assert!(long.is_fd() && !long.is_brs());
+        assert!(long.with_fd(false, false).is_fd(), "64 bytes stay FD");
+        assert_ne!(short, fd, "the format is part of the frame");
+    }
+
     #[test]
     fn classic_and_fd_lengths() {
         let id = CanId::Standard(0x123);

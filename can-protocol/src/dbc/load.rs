@@ -545,6 +545,35 @@ mod tests {
         assert_eq!(m.signals[1].unit, "x");
     }
 
+    /// CAN FD from Vector's `VFrameFormat` (a `BA_` gives the enumeration index, a
+    /// `BA_DEF_DEF_` the text), or from a payload over 8 bytes; bit-rate switch from
+    /// `CANFD_BRS`, on by default.
+    #[test]
+    fn frame_formats() {
+        let defs = "BA_DEF_ BO_ \"VFrameFormat\" ENUM \"StandardCAN\",\"ExtendedCAN\",\"reserved\",\"J1939PG\",\
+                    \"reserved\",\"reserved\",\"reserved\",\"reserved\",\"reserved\",\"reserved\",\"reserved\",\
+                    \"reserved\",\"reserved\",\"reserved\",\"StandardCAN_FD\",\"ExtendedCAN_FD\";\n\
+                    BA_DEF_ BO_ \"CANFD_BRS\" ENUM \"0\",\"1\";\n";
+        let text = |len: usize, attrs: &str| format!("{}{defs}{attrs}", dbc(&format!("BO_ 1 M: {len} A"), &[]));
+        let format_of = |len: usize, attrs: &str| {
+            let m = load(&text(len, attrs)).unwrap().messages.remove(0);
+            (m.fd, m.brs)
+        };
+        assert_eq!(format_of(8, ""), (false, true), "no attribute: classic");
+        assert_eq!(format_of(12, ""), (true, true), "12 bytes need FD");
+        assert_eq!(format_of(8, "BA_ \"VFrameFormat\" BO_ 1 14;\n"), (true, true), "an 8-byte FD frame");
+        assert_eq!(format_of(8, "BA_ \"VFrameFormat\" BO_ 1 14;\nBA_ \"CANFD_BRS\" BO_ 1 0;\n"), (true, false));
+        assert_eq!(format_of(8, "BA_DEF_DEF_ \"VFrameFormat\" \"StandardCAN_FD\";\n"), (true, true), "the default");
+        assert_eq!(format_of(8, "BA_ \"VFrameFormat\" BO_ 1 1;\n"), (false, true));
+        let (_, reason) = invalid_reason(&text(12, "BA_ \"VFrameFormat\" BO_ 1 0;\n"));
+        assert!(reason.contains("need a CAN FD frame"), "{reason}");
+        let (_, reason) = invalid_reason(&text(8, "BA_ \"VFrameFormat\" BO_ 1 16;\n"));
+        assert!(reason.contains("VFrameFormat 16 is not one of its BA_DEF_ values"), "{reason}");
+        // The frame a message makes carries its format.
+        let m = load(&text(8, "BA_ \"VFrameFormat\" BO_ 1 14;\n")).unwrap().messages.remove(0);
+        assert!(m.new_frame().is_fd() && m.new_frame().is_brs());
+    }
+
     #[test]
     fn cycle_times() {
         let with = |def: &str, value: &str| {
