@@ -201,7 +201,7 @@ fn end_of_cycle_s(cycle: u64, period_s: f64) -> f64 {
 }
 
 /// One line of a candump log (`candump -L`): `(1700000000.123456) vcan0 123#11223344`;
-/// extended IDs take 8 hex digits, CAN FD frames `##` and a flags digit (bit-rate switch set).
+/// extended IDs take 8 hex digits, CAN FD frames `##` and a flags digit (1: bit-rate switch).
 pub fn candump_line(timestamp_ns: i64, interface: &str, frame: &Frame) -> String {
     use std::fmt::Write as _;
     let seconds = timestamp_ns.div_euclid(1_000_000_000);
@@ -212,7 +212,11 @@ pub fn candump_line(timestamp_ns: i64, interface: &str, frame: &Frame) -> String
         CanId::Extended(id) => write!(line, "{id:08X}"),
     }
     .expect("writing to a String");
-    line.push_str(if frame.is_fd() { "##1" } else { "#" });
+    line.push_str(match (frame.is_fd(), frame.is_brs()) {
+        (true, true) => "##1",
+        (true, false) => "##0",
+        (false, _) => "#",
+    });
     for b in frame.data() {
         write!(line, "{b:02X}").expect("writing to a String");
     }
@@ -302,7 +306,9 @@ mod tests {
         let ext = Frame::new(CanId::Extended(0x18DA_F110), &[0xde, 0xad]).unwrap();
         assert_eq!(candump_line(5_000_000, "can0", &ext), "(0.005000) can0 18DAF110#DEAD");
         let fd = Frame::new(CanId::Standard(0x123), &[0u8; 12]).unwrap();
-        assert_eq!(candump_line(2_500_000_000, "vcan0", &fd), format!("(2.500000) vcan0 123##1{}", "00".repeat(12)));
+        assert_eq!(candump_line(2_500_000_000, "vcan0", &fd), format!("(2.500000) vcan0 123##0{}", "00".repeat(12)));
+        let brs = Frame::new(CanId::Standard(0x123), &[0xAB; 8]).unwrap().with_fd(true, true);
+        assert_eq!(candump_line(2_500_000_000, "vcan0", &brs), format!("(2.500000) vcan0 123##1{}", "AB".repeat(8)));
         let empty = Frame::new(CanId::Standard(0x7ff), &[]).unwrap();
         assert_eq!(candump_line(1_000_000_000, "vcan0", &empty), "(1.000000) vcan0 7FF#");
     }
