@@ -267,9 +267,13 @@ pub struct TvcBench {
     /// What each board measures at its cut point, and this cycle's readings.
     board_sensors: [BoardSensors; 2],
     board_readings: [BoardReadings; 2],
-    /// The command watchdog, when configured, and whether a valid command came this cycle.
+    /// The command watchdog, when configured, and which of its peers (see [`Peer`]) sent a
+    /// valid command or demand this cycle.
     watchdog: Option<Watchdog>,
-    command_this_cycle: bool,
+    seen_this_cycle: [bool; 3],
+    /// Board demands that came while the watchdog held a hold or neutral safe state: the
+    /// latest per actuator, applied when it recovers.
+    held_demands: [Option<Inbound>; 2],
     /// The fault scenario, when configured; the watchdog's zero-torque action.
     faults: Option<FaultSet>,
     watchdog_torque_off: bool,
@@ -355,12 +359,32 @@ pub struct WatchdogReport {
     pub first_trip_cycle: Option<u64>,
 }
 
-/// Trips when no valid command has come for `timeout_cycles` cycles since the last one
-/// (armed by the first).
+/// Trips when one of the peers the bench depends on has sent nothing valid for
+/// `timeout_cycles` cycles since its last frame (each peer armed by its first), and recovers
+/// once none is silent.
 #[derive(Clone, Debug)]
 struct Watchdog {
-    last_command_cycle: Option<u64>,
+    /// Per [`Peer`], the cycle of its last valid command or demand.
+    last_seen: [Option<u64>; 3],
     report: WatchdogReport,
+}
+
+/// The peers the watchdog watches: the flight computer (TVC commands; expected when an
+/// actuator is at the `flight_computer` cut point) and the board of each actuator at a
+/// board cut point (its demands).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Peer {
+    FlightComputer,
+    Board(usize),
+}
+
+impl Peer {
+    fn index(self) -> usize {
+        match self {
+            Peer::FlightComputer => 0,
+            Peer::Board(k) => 1 + k,
+        }
+    }
 }
 
 /// Columns of `signals.csv`.
@@ -413,7 +437,8 @@ impl TvcBench {
             board_sensors: [BoardSensors::default(), BoardSensors::default()],
             board_readings: [BoardReadings::default(); 2],
             watchdog: None,
-            command_this_cycle: false,
+            seen_this_cycle: [false; 3],
+            held_demands: [None, None],
             faults: None,
             watchdog_torque_off: false,
             cut_points: [CutPoint::FlightComputer; 2],
@@ -448,7 +473,7 @@ impl TvcBench {
     pub fn set_watchdog(&mut self, config: &WatchdogConfig, period_s: f64) {
         let timeout_cycles = ((config.command_timeout_s / period_s) - 1e-9).ceil().max(1.0) as u64;
         self.watchdog = Some(Watchdog {
-            last_command_cycle: None,
+            last_seen: [None; 3],
             report: WatchdogReport {
                 safe_action: config.safe_action,
                 timeout_cycles,
@@ -465,21 +490,40 @@ impl TvcBench {
         self.watchdog.as_ref().map(|w| w.report)
     }
 
-    /// The watchdog's part of the read step: note a valid command, or trip and apply the
-    /// safe action once the gap reaches the timeout.
+    /// The watchdog's part of the read step: note which peers sent valid frames; trip and
+    /// apply the safe action once one of them has been silent for the timeout, recover
+    /// when none is.
+    ///
+    /// Safe actions: `hold` and `neutral` put both actuators under the simulated EMA
+    /// controllers, holding the strokes of the moment or returning to neutral (a board's
+    /// demands are kept aside meanwhile, and the latest applied on recovery); `zero_torque`
+    /// disables both drives.
     fn watch_commands(&mut self, cycle: u64) {
         let Some(w) = self.watchdog.as_mut() else { return };
-        if std::mem::take(&mut self.command_this_cycle) {
-            w.last_command_cycle = Some(cycle);
-            if w.report.tripped {
-                w.report.tripped = false;
-                w.report.recoveries += 1;
-                self.watchdog_torque_off = false;
+        for (last, seen) in w.last_seen.iter_mut().zip(&mut self.seen_this_cycle) {
+            if std::mem::take(seen) {
+                *last = Some(cycle);
+            }
+        }
+        let cut_points = self.cut_points;
+        let expected = |peer: usize| match peer {
+            0 => cut_points.contains(&CutPoint::FlightComputer),
+            k => cut_points[k - 1] != CutPoint::FlightComputer,
+        };
+        let timeout = w.report.timeout_cycles;
+        let silent = (0..3).any(|p| expected(p) && w.last_seen[p].is_some_and(|last| cycle - last >= timeout));
+        if w.report.tripped && !silent {
+            w.report.tripped = false;
+            w.report.recoveries += 1;
+            self.watchdog_torque_off = false;
+            for k in 0..2 {
+                if let Some(demand) = self.held_demands[k].take() {
+                    self.apply(demand);
+                }
             }
             return;
         }
-        let Some(last) = w.last_command_cycle else { return };
-        if w.report.tripped || cycle - last < w.report.timeout_cycles {
+        if w.report.tripped || !silent {
             return;
         }
         w.report.tripped = true;
@@ -490,10 +534,43 @@ impl TvcBench {
                 let q = self.stand.angles_rad().map(f64::to_degrees);
                 self.command = TvcCommand { pitch_deg: q[0], yaw_deg: q[1] };
                 self.stroke_cmd_m = self.stand.strokes_m();
+                self.hand_boards_to_the_simulated_controllers();
             }
-            SafeAction::Neutral => self.set_command(TvcCommand::default()),
+            SafeAction::Neutral => {
+                self.set_command(TvcCommand::default());
+                self.hand_boards_to_the_simulated_controllers();
+            }
             SafeAction::ZeroTorque => self.watchdog_torque_off = true,
         }
+    }
+
+    /// The actuators at board cut points follow the simulated EMA controller (the stroke
+    /// command the safe action set) until the watchdog recovers.
+    fn hand_boards_to_the_simulated_controllers(&mut self) {
+        for k in 0..2 {
+            if self.cut_points[k] != CutPoint::FlightComputer {
+                let ema = self.stand.ema_mut(k);
+                ema.set_external_torque_demand(None);
+                ema.set_external_voltage_demand(None);
+            }
+        }
+    }
+
+    /// The actuator whose board sent `inbound`, when it is a demand its cut point takes.
+    fn board_of(&self, inbound: &Inbound) -> Option<usize> {
+        let (k, cut) = match *inbound {
+            Inbound::TorqueDemand { actuator, .. } => (actuator, CutPoint::EmaController),
+            Inbound::VoltageDemand { actuator, .. } | Inbound::PhaseVoltageDemand { actuator, .. } => {
+                (actuator, CutPoint::DriveVoltage)
+            }
+            Inbound::Command(_) | Inbound::Fault { .. } => return None,
+        };
+        (self.cut_points.get(k) == Some(&cut)).then_some(k)
+    }
+
+    /// True while the watchdog holds a hold or neutral safe state (boards' demands wait).
+    fn boards_held(&self) -> bool {
+        self.watchdog.as_ref().is_some_and(|w| w.report.tripped && w.report.safe_action != SafeAction::ZeroTorque)
     }
 
     /// Put sensor models on what each board measures (sampled once per period).
@@ -593,23 +670,32 @@ impl TvcBench {
 
     /// Act on one valid request from the bus.
     fn apply(&mut self, inbound: Inbound) {
+        if let (true, Some(k)) = (self.boards_held(), self.board_of(&inbound)) {
+            // The safe state holds: the board is alive, its demand waits for the recovery.
+            self.seen_this_cycle[Peer::Board(k).index()] = true;
+            self.held_demands[k] = Some(inbound);
+            return;
+        }
         match inbound {
             Inbound::Command(command) => {
                 self.set_command(command);
-                self.command_this_cycle = true;
+                self.seen_this_cycle[Peer::FlightComputer.index()] = true;
             }
             // Only a board at the ema_controller cut point drives its actuator.
             Inbound::TorqueDemand { actuator, torque_n_m } if self.cut_points[actuator] == CutPoint::EmaController => {
+                self.seen_this_cycle[Peer::Board(actuator).index()] = true;
                 self.stand.ema_mut(actuator).set_external_torque_demand(Some(torque_n_m));
             }
             Inbound::TorqueDemand { .. } => {}
             Inbound::VoltageDemand { actuator, volts_dq } if self.cut_points[actuator] == CutPoint::DriveVoltage => {
+                self.seen_this_cycle[Peer::Board(actuator).index()] = true;
                 self.stand.ema_mut(actuator).set_external_voltage_demand(Some(volts_dq));
             }
             Inbound::VoltageDemand { .. } => {}
             Inbound::PhaseVoltageDemand { actuator, volts_abc }
                 if self.cut_points[actuator] == CutPoint::DriveVoltage =>
             {
+                self.seen_this_cycle[Peer::Board(actuator).index()] = true;
                 self.stand.ema_mut(actuator).set_external_phase_voltage_demand(Some(volts_abc));
             }
             Inbound::PhaseVoltageDemand { .. } => {}

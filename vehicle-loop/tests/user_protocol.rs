@@ -604,3 +604,58 @@ signals = [
     let err = load(&mixed).unwrap_err().to_string();
     assert!(err.contains("ema2 gets both dq and phase voltages"), "{err}");
 }
+
+/// The watchdog watches the boards too: when the ACME board falls silent for the timeout,
+/// the hold safe state hands both actuators to the simulated EMA controllers, which hold the
+/// strokes of that moment (the feedback says `WatchdogTripped`); the board's next demand ends
+/// it and drives again in the same cycle.
+#[test]
+fn a_silent_board_trips_the_watchdog_and_its_next_demand_recovers() {
+    use vehicle_loop::config::{SafeAction, WatchdogConfig};
+    let mut b = acme_bench();
+    b.set_watchdog(&WatchdogConfig { command_timeout_s: 0.010, safe_action: SafeAction::Hold }, 0.001);
+    let feedback = acme_db().message("ACT_FEEDBACK").unwrap().clone();
+    let tripped_flag = |sent: &[Frame]| {
+        let f = sent.iter().find(|f| f.id() == feedback.id).unwrap();
+        feedback.signal("WatchdogTripped").unwrap().decode(f.data())
+    };
+    let frames = demand_frames();
+    for k in 0..20u64 {
+        let (_, sent) = cycle(&mut b, k, &[frames[k as usize % 15]]);
+        assert_eq!(tripped_flag(&sent), 0.0);
+    }
+    // Silent from cycle 20: the last demand came in cycle 19, so cycle 29 trips (10 cycles).
+    let mut held_at = None;
+    for k in 20..400u64 {
+        let (_, sent) = cycle(&mut b, k, &[]);
+        let w = b.watchdog().unwrap();
+        assert_eq!(w.tripped, k >= 29, "cycle {k}");
+        assert_eq!(tripped_flag(&sent), if k >= 29 { 1.0 } else { 0.0 }, "cycle {k}");
+        if k == 28 {
+            // The trip comes at the start of cycle 29: these are the strokes it holds.
+            held_at = Some([0, 1].map(|a| b.stand().ema_outputs(a).stroke_m));
+            assert!(b.stand().ema_outputs(0).stroke_rate_m_s.abs() > 0.01, "EMA1 was moving at the trip");
+        }
+        if k >= 29 {
+            // The simulated controllers have the actuators: not the board's 1.234 / −0.5 N·m.
+            let demand = b.stand().ema_outputs(0).torque_demand_n_m;
+            assert!((demand - 1.234).abs() > 1e-6, "cycle {k}: the board's demand still acts");
+        }
+    }
+    assert_eq!(b.watchdog().unwrap().first_trip_cycle, Some(29));
+    // The simulated controllers bring the actuators back to the strokes of the trip and hold
+    // them there: 0.37 s after it (eleven periods of the 30 rad/s stroke loop) they are at rest
+    // there, though the board's open-loop torque had them running at 0.1 m/s at the trip.
+    let held_at = held_at.unwrap();
+    for (a, held) in held_at.iter().enumerate() {
+        let o = b.stand().ema_outputs(a);
+        assert!((o.stroke_m - held).abs() < 2e-5, "EMA{}: {} m, held at {held} m", a + 1, o.stroke_m);
+        assert!(o.stroke_rate_m_s.abs() < 1e-3, "EMA{} still moving: {} m/s", a + 1, o.stroke_rate_m_s);
+    }
+    let (_, sent) = cycle(&mut b, 400, &[frames[20 % 15]]);
+    let w = b.watchdog().unwrap();
+    assert_eq!((w.tripped, w.trips, w.recoveries), (false, 1, 1));
+    assert_eq!(tripped_flag(&sent), 0.0);
+    let demand = [0, 1].map(|a| b.stand().ema_outputs(a).torque_demand_n_m);
+    assert!((demand[0] - 1.234).abs() < 1e-9 && (demand[1] + 0.5).abs() < 1e-9, "the board drives again: {demand:?}");
+}
