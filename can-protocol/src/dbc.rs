@@ -20,6 +20,18 @@ pub enum ByteOrder {
     Motorola,
 }
 
+/// How a signal's raw bits hold its value.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ValueType {
+    /// A (signed or unsigned) integer.
+    #[default]
+    Integer,
+    /// An IEEE 754 single (`SIG_VALTYPE_ … : 1`, 32 bits).
+    Float32,
+    /// An IEEE 754 double (`SIG_VALTYPE_ … : 2`, 64 bits).
+    Float64,
+}
+
 /// One signal of a message.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SignalDef {
@@ -31,8 +43,10 @@ pub struct SignalDef {
     pub size: u8,
     /// Byte order.
     pub byte_order: ByteOrder,
-    /// Two's-complement signed raw value.
+    /// Two's-complement signed raw value (integer signals).
     pub signed: bool,
+    /// How the raw bits hold the value: an integer, or an IEEE 754 float (`SIG_VALTYPE_`).
+    pub value_type: ValueType,
     /// physical = raw * factor + offset.
     pub factor: f64,
     /// physical = raw * factor + offset.
@@ -100,6 +114,9 @@ impl SignalDef {
         if value.is_nan() {
             return (0, true);
         }
+        if self.value_type != ValueType::Integer {
+            return self.float_raw(value);
+        }
         let mut clamped = false;
         let mut v = value;
         if self.min < self.max {
@@ -127,8 +144,36 @@ impl SignalDef {
         (limited as u64 & self.raw_mask(), clamped)
     }
 
+    /// An IEEE float signal's bits for a physical value (not NaN), clamped to [min, max]
+    /// when the DBC gives a range and to the float's finite range.
+    fn float_raw(&self, value: f64) -> (u64, bool) {
+        let mut v = value;
+        let mut clamped = false;
+        if self.min < self.max && !(self.min..=self.max).contains(&v) {
+            v = v.clamp(self.min, self.max);
+            clamped = true;
+        }
+        let stored = (v - self.offset) / self.factor;
+        match self.value_type {
+            ValueType::Float32 => {
+                let single = stored.clamp(f64::from(f32::MIN), f64::from(f32::MAX));
+                (u64::from((single as f32).to_bits()), clamped || single != stored)
+            }
+            _ => {
+                let double = stored.clamp(f64::MIN, f64::MAX);
+                (double.to_bits(), clamped || double != stored)
+            }
+        }
+    }
+
     /// The physical value of raw bits: sign-extended when signed, then scaled.
     fn raw_to_physical(&self, raw: u64) -> f64 {
+        match self.value_type {
+            ValueType::Integer => {}
+            // A 32-bit signal: the cast keeps its bits.
+            ValueType::Float32 => return f64::from(f32::from_bits(raw as u32)) * self.factor + self.offset,
+            ValueType::Float64 => return f64::from_bits(raw) * self.factor + self.offset,
+        }
         let raw = raw & self.raw_mask();
         let raw = if self.signed && self.size > 0 && self.size < 64 {
             let sign = 1u64 << (self.size - 1);
@@ -281,6 +326,7 @@ mod tests {
             size,
             byte_order,
             signed,
+            value_type: ValueType::Integer,
             factor: 1.0,
             offset: 0.0,
             min: 0.0,

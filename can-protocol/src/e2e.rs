@@ -129,6 +129,12 @@ impl E2eLayout<'_> {
         };
         let (counter_signal, crc_signal) = (find(self.counter)?, find(self.crc)?);
         let (counter, crc) = (&message.signals[counter_signal], &message.signals[crc_signal]);
+        if [counter, crc].iter().any(|s| s.value_type != crate::ValueType::Integer) {
+            return Err(format!(
+                "E2E signals {} and {} must be integer signals, not IEEE floats",
+                self.counter, self.crc
+            ));
+        }
         if counter_signal == crc_signal {
             return Err(format!("E2E counter and CRC are the same signal {}", self.counter));
         }

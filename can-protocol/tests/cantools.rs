@@ -284,3 +284,35 @@ fn shipped_dbc_contract() {
         .expect("file loads");
     assert_eq!(from_file, db);
 }
+
+/// IEEE float signals (`SIG_VALTYPE_` 1 and 2), Intel and Motorola, with and without scaling:
+/// the bytes cantools writes and the values it reads back, exactly (the single rounds).
+#[test]
+fn float_signals_match_cantools() {
+    let db = Database::from_dbc_str(include_str!("data/float_test.dbc")).expect("float_test.dbc loads");
+    assert_eq!(vectors::FLOAT.len(), 5);
+    for v in vectors::FLOAT {
+        let m = db.message(v.message).unwrap();
+        let mut data = vec![0u8; m.len];
+        for &(name, value) in v.values {
+            assert!(!signal(m, name).encode(&mut data, value), "{}.{name} = {value} is in range", v.message);
+        }
+        assert_eq!(data, v.data, "{} {:?}", v.message, v.values);
+        for &(name, want) in v.decoded {
+            let got = signal(m, name).decode(v.data);
+            assert_eq!(got, want, "{}.{name}", v.message);
+            assert_eq!(signal(m, name).quantize(v.values.iter().find(|p| p.0 == name).unwrap().1), want);
+        }
+    }
+    // A double's DBC range clamps; a value beyond a single's range clamps to its largest.
+    let m = db.message("DOUBLE_MOTO").unwrap();
+    let mut data = vec![0u8; 8];
+    assert!(signal(m, "MotoDouble").encode(&mut data, 5000.0));
+    assert_eq!(signal(m, "MotoDouble").decode(&data), 1000.0);
+    let m = db.message("FLOATS").unwrap();
+    let mut data = vec![0u8; 16];
+    assert!(signal(m, "Single").encode(&mut data, 1e300));
+    assert_eq!(signal(m, "Single").decode(&data), f64::from(f32::MAX));
+    assert!(signal(m, "Single").encode(&mut data, f64::NAN), "NaN is written as 0 and counted");
+    assert_eq!(signal(m, "Single").decode(&data), 0.0);
+}

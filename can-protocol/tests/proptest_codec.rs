@@ -61,6 +61,7 @@ fn layout() -> impl Strategy<Value = (SignalDef, usize)> {
                 size,
                 byte_order: order,
                 signed,
+                value_type: can_protocol::ValueType::Integer,
                 factor,
                 offset,
                 min: 0.0,

@@ -748,6 +748,11 @@ impl MappedProtocol {
                     _ => return Err(place.error(skey, "give exactly one of `from` and `constant`")),
                 };
                 check_scale(&place, &skey, s.scale, s.offset)?;
+                if s.wrap && m.signals[signal].value_type != can_protocol::ValueType::Integer {
+                    return Err(
+                        place.error(format!("{skey}.wrap"), "wraps an integer signal's raw value; this is a float")
+                    );
+                }
                 signals.push(TxSignal { signal, value, scale: s.scale, offset: s.offset, wrap: s.wrap });
             }
             tx.push(TxMessage { index, e2e, every_cycles, phase, signals });

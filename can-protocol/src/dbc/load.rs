@@ -12,7 +12,7 @@ use std::collections::{HashMap, HashSet};
 
 use can_dbc::{AttributeValue, Dbc, DbcError, MessageId, MultiplexIndicator, NumericValue};
 
-use super::{ByteOrder, Database, DbcLoadError, MessageDef, SignalDef};
+use super::{ByteOrder, Database, DbcLoadError, MessageDef, SignalDef, ValueType};
 use crate::bits;
 use crate::frame::{check_id, check_len};
 use crate::{CanId, Crc8, DataIdMode, E2eDef, E2eLayout, MAX_DATA_LEN};
@@ -258,12 +258,17 @@ fn convert_signal(
     if signal.multiplexer_indicator != MultiplexIndicator::Plain {
         return Err(format!("signal {name} is multiplexed; multiplexed messages are not supported"));
     }
-    if dbc
-        .extended_value_type_for_signal(message.id, name)
-        .is_some_and(|t| *t != can_dbc::SignalExtendedValueType::SignedOrUnsignedInteger)
-    {
-        return Err(format!("signal {name} is an IEEE float (SIG_VALTYPE_); only integer signals are supported"));
-    }
+    let value_type = match dbc.extended_value_type_for_signal(message.id, name) {
+        None | Some(can_dbc::SignalExtendedValueType::SignedOrUnsignedInteger) => ValueType::Integer,
+        Some(can_dbc::SignalExtendedValueType::IEEEfloat32Bit) if signal.size == 32 => ValueType::Float32,
+        Some(can_dbc::SignalExtendedValueType::IEEEdouble64bit) if signal.size == 64 => ValueType::Float64,
+        Some(t) => {
+            return Err(format!(
+                "signal {name} is an IEEE float ({t:?}) of {} bits; a float is 32 bits, a double 64",
+                signal.size
+            ))
+        }
+    };
     let size = u8::try_from(signal.size)
         .ok()
         .filter(|size| (1..=64).contains(size))
@@ -292,6 +297,7 @@ fn convert_signal(
         size,
         byte_order,
         signed: signal.value_type == can_dbc::ValueType::Signed,
+        value_type,
         factor: signal.factor,
         offset: signal.offset,
         min: numeric_to_f64(signal.min),
@@ -524,8 +530,8 @@ mod tests {
     fn unsupported_signal_kinds() {
         let mux = ["S M : 0|8@1+ (1,0) [0|0] \"\"", "T m1 : 8|8@1+ (1,0) [0|0] \"\""];
         assert_invalid(&dbc("BO_ 1 M: 8 A", &mux), "multiplexed");
-        let float = format!("{}SIG_VALTYPE_ 1 S : 1;\n", dbc("BO_ 1 M: 8 A", &["S : 0|32@1- (1,0) [0|0] \"\""]));
-        assert_invalid(&float, "IEEE float");
+        let float = format!("{}SIG_VALTYPE_ 1 S : 1;\n", dbc("BO_ 1 M: 8 A", &["S : 0|16@1- (1,0) [0|0] \"\""]));
+        assert_invalid(&float, "a float is 32 bits");
         assert_invalid(&dbc("BO_ 1 M: 8 A", &["S : 0|8@1+ (0,0) [0|0] \"\""]), "factor");
     }
 

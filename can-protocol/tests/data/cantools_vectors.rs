@@ -168,6 +168,16 @@ pub const DECODE: &[DecodeVector] = &[
     DecodeVector { message: "EMA2_PHASES", data: &[0xB3, 0x0F, 0x80, 0xC0, 0x3B, 0xCD, 0xE8, 0x00], values: &[("CurrentA", -3.85), ("CurrentB", -102.4), ("CurrentC", -54.400000000000006), ("Load", -58970.0), ("Counter", 14.0), ("CRC", 0.0)], raw: &[("CurrentA", -77), ("CurrentB", -2048), ("CurrentC", -1088), ("Load", -29485), ("Counter", 14), ("CRC", 0)] },
 ];
 
+/// IEEE float signals of float_test.dbc: `data` = cantools `db.encode_message(message, values)`,
+/// `decoded` = cantools `db.decode_message(message, data)`.
+pub const FLOAT: &[EncodeVector] = &[
+    EncodeVector { message: "FLOATS", values: &[("Single", 3.14159), ("ScaledSingle", -1234.5678), ("Double", -12345.678901234567)], data: &[0xD0, 0x0F, 0x49, 0x40, 0xC5, 0x1B, 0x92, 0x2B, 0xD7, 0x53, 0x3C, 0xE6, 0xD6, 0x1C, 0xC8, 0xC0], decoded: &[("Single", 3.141590118408203), ("ScaledSingle", -1234.5677490234375), ("Double", -12345.678901234567)] },
+    EncodeVector { message: "FLOATS", values: &[("Single", -1e-30), ("ScaledSingle", 10.0), ("Double", 6.02214076e+23)], data: &[0x60, 0x42, 0xA2, 0x8D, 0x00, 0x00, 0x00, 0x00, 0x17, 0xC5, 0x57, 0xCA, 0x85, 0xE1, 0xDF, 0x44], decoded: &[("Single", -1.0000000031710769e-30), ("ScaledSingle", 10.0), ("Double", 6.02214076e+23)] },
+    EncodeVector { message: "FLOATS", values: &[("Single", 16777217.0), ("ScaledSingle", 1000000000.0), ("Double", 0.1)], data: &[0x00, 0x00, 0x80, 0x4B, 0x4E, 0xEE, 0x6B, 0x28, 0x9A, 0x99, 0x99, 0x99, 0x99, 0x99, 0xB9, 0x3F], decoded: &[("Single", 16777216.0), ("ScaledSingle", 1000000010.0), ("Double", 0.1)] },
+    EncodeVector { message: "DOUBLE_MOTO", values: &[("MotoDouble", -999.875)], data: &[0xC0, 0x8F, 0x3F, 0x00, 0x00, 0x00, 0x00, 0x00], decoded: &[("MotoDouble", -999.875)] },
+    EncodeVector { message: "DOUBLE_MOTO", values: &[("MotoDouble", 0.3333333333333333)], data: &[0x3F, 0xD5, 0x55, 0x55, 0x55, 0x55, 0x55, 0x55], decoded: &[("MotoDouble", 0.3333333333333333)] },
+];
+
 /// The shipped tvc_bench.dbc as cantools reads it.
 pub const BENCH_MESSAGES: &[BenchMessage] = &[
     BenchMessage { name: "SYNC", id: 0x80, extended: false, len: 1, cycle_time_ms: Some(1), sender: "FC", signals: &[("SyncCounter", 0, 8, false, false, 1.0, 0.0, 0.0, 255.0)] },

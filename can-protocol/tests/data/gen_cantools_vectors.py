@@ -21,6 +21,20 @@ import cantools
 HERE = pathlib.Path(__file__).resolve().parent
 CODEC_DBC = HERE / "codec_test.dbc"
 BENCH_DBC = HERE.parent.parent / "dbc" / "tvc_bench.dbc"
+FLOAT_DBC = HERE / "float_test.dbc"
+
+# IEEE float signals (SIG_VALTYPE_): values to encode, per message.
+FLOATS = {
+    "FLOATS": [
+        dict(Single=3.14159, ScaledSingle=-1234.5678, Double=-12345.678901234567),
+        dict(Single=-1.0e-30, ScaledSingle=10.0, Double=6.02214076e23),
+        dict(Single=16777217.0, ScaledSingle=1.0e9, Double=0.1),
+    ],
+    "DOUBLE_MOTO": [
+        dict(MotoDouble=-999.875),
+        dict(MotoDouble=1.0 / 3.0),
+    ],
+}
 
 # Physical values to encode, per message (several sets each).
 PHYSICAL = {
@@ -206,6 +220,18 @@ def main() -> None:
                 raw = db.decode_message(msg.name, data, decode_choices=False, scaling=False)
                 print(f'    DecodeVector {{ message: "{msg.name}", data: {rust_bytes(data)}, '
                       f"values: {pairs_f64(values)}, raw: {pairs_raw(raw)} }},")
+    print("];")
+    print()
+    print("/// IEEE float signals of float_test.dbc: `data` = cantools `db.encode_message(message, values)`,")
+    print("/// `decoded` = cantools `db.decode_message(message, data)`.")
+    print("pub const FLOAT: &[EncodeVector] = &[")
+    floats = cantools.database.load_file(str(FLOAT_DBC))
+    for name, sets in FLOATS.items():
+        for values in sets:
+            data = floats.encode_message(name, values)
+            decoded = floats.decode_message(name, data, decode_choices=False)
+            print(f'    EncodeVector {{ message: "{name}", values: {pairs_f64(values)}, '
+                  f"data: {rust_bytes(data)}, decoded: {pairs_f64(decoded)} }},")
     print("];")
     print()
     print("/// The shipped tvc_bench.dbc as cantools reads it.")
