@@ -288,6 +288,19 @@ pub enum DbcLoadError {
 pub struct Database {
     /// Messages in DBC order.
     pub messages: Vec<MessageDef>,
+    /// Messages of the DBC the codec cannot use (multiplexed), left out of `messages`.
+    pub skipped: Vec<SkippedMessage>,
+}
+
+/// A well-formed DBC message that uses a feature the codec does not have.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SkippedMessage {
+    /// Message name.
+    pub name: String,
+    /// Identifier.
+    pub id: CanId,
+    /// Why it was left out.
+    pub reason: String,
 }
 
 impl Database {

@@ -14,7 +14,7 @@ pub mod e2e;
 pub mod frame;
 
 pub use crc::{crc8_sae_j1850, Crc8, Crc8Params};
-pub use dbc::{ByteOrder, Database, DbcLoadError, MessageDef, SignalDef, ValueType};
+pub use dbc::{ByteOrder, Database, DbcLoadError, MessageDef, SignalDef, SkippedMessage, ValueType};
 pub use e2e::{DataIdMode, E2eDef, E2eError, E2eLayout, E2eReceiver, E2eSender};
 pub use frame::{CanId, Frame, FrameError, MAX_DATA_LEN};
 

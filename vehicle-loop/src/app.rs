@@ -240,6 +240,14 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
             (db, name)
         }
     };
+    for s in &database.skipped {
+        eprintln!(
+            "warning: {dbc_name}: message {} ({:#x}) left out ({}); its frames count as unknown IDs",
+            s.name,
+            s.id.raw(),
+            s.reason
+        );
+    }
     if args.compare_cyclictest && args.clock.unwrap_or(config.loop_.clock) != ClockKind::Realtime {
         return Err(AppError::Usage("--compare-cyclictest needs the realtime clock (--clock realtime)".into()));
     }

@@ -573,9 +573,13 @@ impl MappedProtocol {
         }
         let mut used = vec![None::<String>; db.messages.len()];
         let mut claim = |db: &Database, key: String, name: &str| -> Result<usize, ConfigError> {
-            let index = db
-                .message_index(name)
-                .ok_or_else(|| place.error(format!("{key}.message"), format!("the DBC has no message `{name}`")))?;
+            let index = db.message_index(name).ok_or_else(|| {
+                let reason = match db.skipped.iter().find(|s| s.name == name) {
+                    Some(s) => format!("the DBC's message `{name}` cannot be used: {}", s.reason),
+                    None => format!("the DBC has no message `{name}`"),
+                };
+                place.error(format!("{key}.message"), reason)
+            })?;
             if let Some(first) = &used[index] {
                 return Err(place.error(format!("{key}.message"), format!("`{name}` is already mapped at {first}")));
             }

@@ -659,3 +659,31 @@ fn a_silent_board_trips_the_watchdog_and_its_next_demand_recovers() {
     let demand = [0, 1].map(|a| b.stand().ema_outputs(a).torque_demand_n_m);
     assert!((demand[0] - 1.234).abs() < 1e-9 && (demand[1] + 0.5).abs() < 1e-9, "the board drives again: {demand:?}");
 }
+
+/// A board DBC with a multiplexed message (a diagnostics frame, say) still loads: that
+/// message is left out and listed, its frames count as unknown IDs, and mapping it is
+/// refused with the reason.
+#[test]
+fn a_multiplexed_message_is_left_out_and_cannot_be_mapped() {
+    let dbc = "BO_ 256 CMD: 4 B\n SG_ P : 0|16@1- (0.01,0) [-300|300] \"\" S\n SG_ Y : 16|16@1- (0.01,0) [-300|300] \"\" S\n\n\
+               BO_ 1792 DIAG: 8 B\n SG_ Mux M : 0|8@1+ (1,0) [0|0] \"\" S\n SG_ A m1 : 8|8@1+ (1,0) [0|0] \"\" S\n";
+    let db = Database::from_dbc_str(dbc).unwrap();
+    assert_eq!(db.skipped.len(), 1);
+    let ctx = MappingContext {
+        period_s: 0.001,
+        max_counter_jump: 2,
+        has_vehicle: false,
+        torque_constants_n_m_per_a: [None, None],
+        file: "mux.toml",
+    };
+    let ok = "[[rx]]\nmessage = \"CMD\"\nsignals = [{ signal = \"P\", to = \"gimbal.pitch_cmd_deg\" }, { signal = \"Y\", to = \"gimbal.yaw_cmd_deg\" }]\n";
+    let mut p = MappedProtocol::new(db.clone(), &MappingFile::from_toml(ok, "mux.toml").unwrap(), ctx).unwrap();
+    let (kind, _) = p.receive(&rx(Frame::new(CanId::Standard(1792), &[1, 2, 3, 4, 5, 6, 7, 8]).unwrap()));
+    assert_eq!((kind, p.counters().unknown_id), (FrameKind::Other, 1));
+    let bad = format!("{ok}[[rx]]\nmessage = \"DIAG\"\nsync = true\n");
+    let err = MappedProtocol::new(db, &MappingFile::from_toml(&bad, "mux.toml").unwrap(), ctx).unwrap_err().to_string();
+    assert!(
+        err.contains("rx[1].message") && err.contains("`DIAG` cannot be used") && err.contains("multiplexed"),
+        "{err}"
+    );
+}

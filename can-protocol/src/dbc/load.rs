@@ -12,7 +12,7 @@ use std::collections::{HashMap, HashSet};
 
 use can_dbc::{AttributeValue, Dbc, DbcError, MessageId, MultiplexIndicator, NumericValue};
 
-use super::{ByteOrder, Database, DbcLoadError, MessageDef, SignalDef, ValueType};
+use super::{ByteOrder, Database, DbcLoadError, MessageDef, SignalDef, SkippedMessage, ValueType};
 use crate::bits;
 use crate::frame::{check_id, check_len};
 use crate::{CanId, Crc8, DataIdMode, E2eDef, E2eLayout, MAX_DATA_LEN};
@@ -41,9 +41,17 @@ pub(super) fn decode_text(bytes: &[u8]) -> Result<Cow<'_, str>, DbcLoadError> {
 pub(super) fn database_from_str(text: &str) -> Result<Database, DbcLoadError> {
     check_message_id_literals(text)?;
     let dbc = parse(text)?;
-    let messages = dbc.messages.iter().map(|m| convert_message(&dbc, m)).collect::<Result<Vec<_>, _>>()?;
+    let mut messages = Vec::with_capacity(dbc.messages.len());
+    let mut skipped = Vec::new();
+    for m in &dbc.messages {
+        if let Some(reason) = unsupported(m) {
+            skipped.push(SkippedMessage { name: m.name.clone(), id: convert_id(m.id), reason });
+            continue;
+        }
+        messages.push(convert_message(&dbc, m)?);
+    }
     check_unique(&messages)?;
-    Ok(Database { messages })
+    Ok(Database { messages, skipped })
 }
 
 /// Run the `can-dbc` parser, turning every failure into [`DbcLoadError::Syntax`].
@@ -124,6 +132,14 @@ fn check_message_id_literals(text: &str) -> Result<(), DbcLoadError> {
         return Err(invalid(name, reason));
     }
     Ok(())
+}
+
+/// Why a well-formed message cannot be used (a DBC feature the codec does not have): such a
+/// message is left out of the database and listed, instead of failing the whole load, so that
+/// a board's DBC loads when only its other messages are needed.
+fn unsupported(message: &can_dbc::Message) -> Option<String> {
+    let multiplexed = message.signals.iter().find(|s| s.multiplexer_indicator != MultiplexIndicator::Plain)?;
+    Some(format!("signal {} is multiplexed; multiplexed messages are not supported", multiplexed.name))
 }
 
 fn invalid(message: &str, reason: impl Into<String>) -> DbcLoadError {
@@ -255,9 +271,6 @@ fn convert_signal(
     len: usize,
 ) -> Result<SignalDef, String> {
     let name = &signal.name;
-    if signal.multiplexer_indicator != MultiplexIndicator::Plain {
-        return Err(format!("signal {name} is multiplexed; multiplexed messages are not supported"));
-    }
     let value_type = match dbc.extended_value_type_for_signal(message.id, name) {
         None | Some(can_dbc::SignalExtendedValueType::SignedOrUnsignedInteger) => ValueType::Integer,
         Some(can_dbc::SignalExtendedValueType::IEEEfloat32Bit) if signal.size == 32 => ValueType::Float32,
@@ -528,8 +541,15 @@ mod tests {
 
     #[test]
     fn unsupported_signal_kinds() {
+        // A multiplexed message is left out and listed; the others load.
         let mux = ["S M : 0|8@1+ (1,0) [0|0] \"\"", "T m1 : 8|8@1+ (1,0) [0|0] \"\""];
-        assert_invalid(&dbc("BO_ 1 M: 8 A", &mux), "multiplexed");
+        let text = format!("{}{}", dbc("BO_ 1 M: 8 A", &mux), dbc("BO_ 2 N: 1 A", &["U : 0|8@1+ (1,0) [0|0] \"\""]));
+        let db = load(&text).unwrap();
+        assert_eq!(db.messages.iter().map(|m| m.name.as_str()).collect::<Vec<_>>(), ["N"]);
+        assert_eq!(db.skipped.len(), 1);
+        assert_eq!((db.skipped[0].name.as_str(), db.skipped[0].id), ("M", CanId::Standard(1)));
+        assert!(db.skipped[0].reason.contains("signal S is multiplexed"), "{:?}", db.skipped);
+        assert!(db.message("M").is_none() && db.index_of_id(CanId::Standard(1)).is_none());
         let float = format!("{}SIG_VALTYPE_ 1 S : 1;\n", dbc("BO_ 1 M: 8 A", &["S : 0|16@1- (1,0) [0|0] \"\""]));
         assert_invalid(&float, "a float is 32 bits");
         assert_invalid(&dbc("BO_ 1 M: 8 A", &["S : 0|8@1+ (0,0) [0|0] \"\""]), "factor");
