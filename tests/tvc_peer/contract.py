@@ -37,6 +37,11 @@ class SimRxModel:
     counts: Dict[str, int] = field(default_factory=lambda: {k: 0 for k in RX_COUNTERS})
     command: Optional[Tuple[float, float]] = None  # (pitch_deg, yaw_deg) of the last accepted TVC_CMD
     cycle_commands: List[Optional[Tuple[float, float]]] = field(default_factory=list)
+    # True: a frame with the ID of one of the SIM's own messages (sender SIM in the DBC) counts
+    # as unknown_id whatever its length, as protocol.md says of "the SIM's own telemetry IDs
+    # coming back" (for a peer that sends any ID, e.g. a fuzzing flood). False: such a frame
+    # raises UndefinedByContract (for tests that must never send one).
+    own_ids_unknown: bool = False
 
     def __post_init__(self):
         self._cmd = self.db.get_message_by_frame_id(TVC_CMD_ID)
@@ -44,6 +49,7 @@ class SimRxModel:
         self._receiver = ContractReceiver(self._cmd_e2e.counter_modulus, max_delta=2)
         self._sync_len = self.db.get_message_by_frame_id(SYNC_ID).length
         self._known = {m.frame_id: m for m in self.db.messages}
+        self._own = sim_sent_ids(self.db) if self.own_ids_unknown else frozenset()
         # Each board's demand has its own E2E receiver, like TVC_CMD's.
         self._demand = {i: (E2EProfile.from_message(self._known[i]),
                             ContractReceiver(E2EProfile.from_message(self._known[i]).counter_modulus, max_delta=2))
@@ -52,7 +58,7 @@ class SimRxModel:
     def feed(self, arbitration_id: int, data: bytes, is_extended: bool = False) -> str:
         """Account one frame the simulator receives; returns the counter it lands in."""
         self.counts["frames"] += 1
-        if is_extended or arbitration_id not in self._known:
+        if is_extended or arbitration_id not in self._known or arbitration_id in self._own:
             kind = "unknown_id"
         else:
             msg = self._known[arbitration_id]
