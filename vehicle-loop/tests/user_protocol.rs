@@ -43,6 +43,11 @@ fn context(c: &BenchConfig) -> MappingContext<'static> {
     }
 }
 
+/// A 1 ms loop without a vehicle, for the small DBCs and mappings of single tests.
+fn test_context(file: &'static str, torque_constants_n_m_per_a: [Option<f64>; 2]) -> MappingContext<'static> {
+    MappingContext { period_s: 0.001, max_counter_jump: 2, has_vehicle: false, torque_constants_n_m_per_a, file }
+}
+
 fn resolve(text: &str) -> Result<MappedProtocol, ConfigError> {
     let c = acme_config();
     let mapping = MappingFile::from_toml(text, "acme-ema-fd.toml")?;
@@ -210,13 +215,7 @@ signals = [{ signal = "X", from = "cycle" }]
 "#;
 
 fn small(mapping: &str) -> Result<MappedProtocol, ConfigError> {
-    let ctx = MappingContext {
-        period_s: 0.001,
-        max_counter_jump: 2,
-        has_vehicle: false,
-        torque_constants_n_m_per_a: [None, None],
-        file: "small.toml",
-    };
+    let ctx = test_context("small.toml", [None, None]);
     MappedProtocol::new(
         Database::from_dbc_str(SMALL_DBC).unwrap(),
         &MappingFile::from_toml(mapping, "small.toml")?,
@@ -519,13 +518,7 @@ signals = [
     let m = &hifi.actuator[0].motor;
     assert!(m.level >= 2);
     let kt = 1.5 * f64::from(m.pole_pairs.unwrap()) * m.flux_linkage_wb.unwrap();
-    let ctx = |kt: [Option<f64>; 2]| MappingContext {
-        period_s: 0.001,
-        max_counter_jump: 2,
-        has_vehicle: false,
-        torque_constants_n_m_per_a: kt,
-        file: "current.toml",
-    };
+    let ctx = |kt: [Option<f64>; 2]| test_context("current.toml", kt);
     let file = MappingFile::from_toml(mapping, "current.toml").unwrap();
     let kts = [hifi.actuator[0].torque_constant_n_m_per_a(), hifi.actuator[1].torque_constant_n_m_per_a()];
     let mut p = MappedProtocol::new(Database::from_dbc_str(dbc).unwrap(), &file, ctx(kts)).unwrap();
@@ -571,13 +564,7 @@ signals = [
     { signal = "Vc", to = "ema2.voltage_c_v" },
 ]
 "#;
-    let ctx = MappingContext {
-        period_s: 0.001,
-        max_counter_jump: 2,
-        has_vehicle: false,
-        torque_constants_n_m_per_a: [None, None],
-        file: "volt.toml",
-    };
+    let ctx = test_context("volt.toml", [None, None]);
     let load = |text: &str| {
         MappedProtocol::new(Database::from_dbc_str(dbc).unwrap(), &MappingFile::from_toml(text, "volt.toml")?, ctx)
     };
@@ -669,13 +656,7 @@ fn a_multiplexed_message_is_left_out_and_cannot_be_mapped() {
                BO_ 1792 DIAG: 8 B\n SG_ Mux M : 0|8@1+ (1,0) [0|0] \"\" S\n SG_ A m1 : 8|8@1+ (1,0) [0|0] \"\" S\n";
     let db = Database::from_dbc_str(dbc).unwrap();
     assert_eq!(db.skipped.len(), 1);
-    let ctx = MappingContext {
-        period_s: 0.001,
-        max_counter_jump: 2,
-        has_vehicle: false,
-        torque_constants_n_m_per_a: [None, None],
-        file: "mux.toml",
-    };
+    let ctx = test_context("mux.toml", [None, None]);
     let ok = "[[rx]]\nmessage = \"CMD\"\nsignals = [{ signal = \"P\", to = \"gimbal.pitch_cmd_deg\" }, { signal = \"Y\", to = \"gimbal.yaw_cmd_deg\" }]\n";
     let mut p = MappedProtocol::new(db.clone(), &MappingFile::from_toml(ok, "mux.toml").unwrap(), ctx).unwrap();
     let (kind, _) = p.receive(&rx(Frame::new(CanId::Standard(1792), &[1, 2, 3, 4, 5, 6, 7, 8]).unwrap()));
