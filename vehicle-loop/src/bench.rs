@@ -218,13 +218,6 @@ impl BusProtocol {
             BusProtocol::Mapped(p) => p.tx_clamped(),
         }
     }
-    /// The DBC in use.
-    pub fn database(&self) -> &can_protocol::Database {
-        match self {
-            BusProtocol::Reference(p) => p.database(),
-            BusProtocol::Mapped(p) => p.database(),
-        }
-    }
     /// A message the bench sends or receives as CAN FD, if any (the interface must carry FD).
     pub fn fd_message(&self) -> Option<&str> {
         match self {
