@@ -853,6 +853,10 @@ fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Resul
         "period_s": plan.config.loop_.period_s,
         "substeps": plan.config.loop_.substeps,
         "stop_reason": r.stop_reason,
+        "protocol": {
+            "dbc": plan.dbc_name,
+            "mapping": plan.config.bus.mapping.as_ref().map(|p| p.display().to_string()),
+        },
         "rx": {
             "frames": rx.frames,
             "cmd_accepted": rx.cmd_accepted,

@@ -211,6 +211,22 @@ pub struct ReportSummary {
     pub comparison: Option<Comparison>,
     /// Inconsistencies found in the run directory, and real-time warnings.
     pub warnings: Vec<String>,
+    /// The protocol the run spoke: the DBC and, for a user protocol, the mapping file.
+    #[serde(default)]
+    pub protocol: Option<ProtocolRecord>,
+    /// The bus counters of summary.json: `rx.*` and `tx.*`, by name.
+    #[serde(default)]
+    pub bus_counters: std::collections::BTreeMap<String, serde_json::Value>,
+}
+
+/// `protocol` of summary.json.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProtocolRecord {
+    /// The DBC file (or the embedded reference DBC).
+    pub dbc: String,
+    /// The mapping file of a user protocol; None for the reference protocol.
+    #[serde(default)]
+    pub mapping: Option<String>,
 }
 
 // ---- inputs -------------------------------------------------------------------------
@@ -233,6 +249,12 @@ struct Summary {
     rt: Option<RtRecord>,
     #[serde(default)]
     machine: Option<MachineFacts>,
+    #[serde(default)]
+    protocol: Option<ProtocolRecord>,
+    #[serde(default)]
+    rx: serde_json::Map<String, serde_json::Value>,
+    #[serde(default)]
+    tx: serde_json::Map<String, serde_json::Value>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -858,6 +880,11 @@ fn summarize(dir: &Path, run: &RunDir) -> ReportSummary {
         cyclictest,
         comparison,
         warnings,
+        protocol: s.protocol.clone(),
+        bus_counters: [("rx", &s.rx), ("tx", &s.tx)]
+            .into_iter()
+            .flat_map(|(side, map)| map.iter().map(move |(k, v)| (format!("{side}.{k}"), v.clone())))
+            .collect(),
     }
 }
 
@@ -1119,6 +1146,19 @@ fn render_html(summary: &ReportSummary, run: &RunDir) -> Result<String, ReportEr
         if let Some(e) = &c.error {
             row(&mut h, "cyclictest error", e);
         }
+    }
+    h.push_str("</table></section>\n");
+
+    h.push_str("<section><h2>Bus</h2>\n<table class=\"kv\">\n");
+    match &summary.protocol {
+        Some(p) => {
+            row(&mut h, "DBC", &p.dbc);
+            row(&mut h, "mapping", p.mapping.as_deref().unwrap_or("none (the reference protocol's names)"));
+        }
+        None => row(&mut h, "protocol", "not recorded in summary.json"),
+    }
+    for (name, value) in &summary.bus_counters {
+        row(&mut h, name, &json_text(value));
     }
     h.push_str("</table></section>\n");
 

@@ -173,7 +173,8 @@ impl Fixture {
         let summary = json!({
             "cycles": 20_000, "clock": "realtime", "bus": "loopback", "period_s": 0.001, "substeps": 10,
             "stop_reason": "duration",
-            "rx": {"frames": 1000}, "tx": {"frames": 60_000},
+            "protocol": {"dbc": "boards/acme-ema-fd.dbc", "mapping": "boards/acme-ema-fd.toml"},
+            "rx": {"frames": 1000, "bad_crc": 3, "bus_reopened": 1}, "tx": {"frames": 60_000, "errors": 7},
             "timing": {
                 "wake_latency_ns": wake.record(), "compute_ns": compute.record(), "rx_to_tx_ns": rx_to_tx.record(),
                 "overruns": 3, "skipped_cycles": 4, "overrun_policy": "skip", "last_overrun_cause": "late_wakeup",
@@ -291,8 +292,17 @@ fn realtime_run_with_cyclictest() {
     assert_eq!(r["machine"]["hostname"], "bench-pc");
     assert_eq!(r["rt"]["obtained"]["policy"], "SCHED_OTHER");
     assert_eq!(r["warnings"], json!([format!("real time: {RT_WARNING}")]));
+    // The bus: which protocol, and every counter of summary.json's rx and tx.
+    assert_eq!(r["protocol"]["mapping"], "boards/acme-ema-fd.toml");
+    let counters =
+        json!({"rx.frames": 1000, "rx.bad_crc": 3, "rx.bus_reopened": 1, "tx.frames": 60_000, "tx.errors": 7});
+    assert_eq!(r["bus_counters"], counters);
 
     let html = std::fs::read_to_string(&out.html).unwrap();
+    for (name, value) in counters.as_object().unwrap() {
+        assert!(html.contains(&format!("<tr><td>{name}</td><td>{value}</td></tr>")), "{name} in the report");
+    }
+    assert!(html.contains("<tr><td>mapping</td><td>boards/acme-ema-fd.toml</td></tr>"));
     // 3 latency histograms + 4 signal plots, each drawing lines.
     let plots = svgs(&html);
     assert_eq!(plots.len(), 7);
