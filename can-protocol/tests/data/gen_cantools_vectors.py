@@ -160,6 +160,15 @@ def database_for(name: str, codec, bench):
     return codec if name in {m.name for m in codec.messages} else bench
 
 
+def print_encode_vectors(db, name: str, sets) -> None:
+    """One `EncodeVector` per value set: cantools' encoding and its decoding of it."""
+    for values in sets:
+        data = db.encode_message(name, values)
+        decoded = db.decode_message(name, data, decode_choices=False)
+        print(f'    EncodeVector {{ message: "{name}", values: {pairs_f64(values)}, '
+              f"data: {rust_bytes(data)}, decoded: {pairs_f64(decoded)} }},")
+
+
 def main() -> None:
     codec = cantools.database.load_file(str(CODEC_DBC))
     bench = cantools.database.load_file(str(BENCH_DBC))
@@ -170,12 +179,7 @@ def main() -> None:
     print("/// `decoded` = cantools `db.decode_message(message, data)`.")
     print("pub const ENCODE: &[EncodeVector] = &[")
     for name, sets in PHYSICAL.items():
-        db = database_for(name, codec, bench)
-        for values in sets:
-            data = db.encode_message(name, values)
-            decoded = db.decode_message(name, data, decode_choices=False)
-            print(f'    EncodeVector {{ message: "{name}", values: {pairs_f64(values)}, '
-                  f"data: {rust_bytes(data)}, decoded: {pairs_f64(decoded)} }},")
+        print_encode_vectors(database_for(name, codec, bench), name, sets)
     print("];")
     print()
     print("/// Out-of-range values: `data` = cantools `db.encode_message(message, clipped)` with every")
@@ -227,11 +231,7 @@ def main() -> None:
     print("pub const FLOAT: &[EncodeVector] = &[")
     floats = cantools.database.load_file(str(FLOAT_DBC))
     for name, sets in FLOATS.items():
-        for values in sets:
-            data = floats.encode_message(name, values)
-            decoded = floats.decode_message(name, data, decode_choices=False)
-            print(f'    EncodeVector {{ message: "{name}", values: {pairs_f64(values)}, '
-                  f"data: {rust_bytes(data)}, decoded: {pairs_f64(decoded)} }},")
+        print_encode_vectors(floats, name, sets)
     print("];")
     print()
     print("/// The shipped tvc_bench.dbc as cantools reads it.")
