@@ -51,7 +51,7 @@ import e2e.p01 as p01
 
 from .e2e import ContractReceiver
 from .ema_board import BoardDesign, StrokeAxisPlant
-from .sim import SimProcess, SimResult, read_summary, read_tx_frames
+from .sim import RunFiles, SimProcess, SimResult
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 ACME_DBC = REPO_ROOT / "configs" / "boards" / "acme-ema-fd.dbc"
@@ -428,21 +428,13 @@ class AcmeBoard:
 
 
 @dataclass
-class AcmeRun:
+class AcmeRun(RunFiles):
     board: AcmeBoard
     sim: SimResult
     outdir: Path
     cycles: int
     period_s: float
     iface: str
-
-    @cached_property
-    def summary(self) -> dict:
-        return read_summary(self.outdir)
-
-    @cached_property
-    def tx_frames(self) -> List[dict]:
-        return read_tx_frames(self.outdir)
 
     @cached_property
     def expected_rx(self) -> AcmeRxModel:

@@ -11,29 +11,17 @@ import numpy as np
 
 from .contract import SimRxModel
 from .fc_emulator import FcEmulator, Profile, RawFrame
-from .sim import SIGNALS_COLUMNS, SimProcess, SimResult, read_signals_csv, read_summary, read_tx_frames
+from .sim import SIGNALS_COLUMNS, RunFiles, SimProcess, SimResult
 
 
 @dataclass
-class BenchRun:
+class BenchRun(RunFiles):
     emu: FcEmulator
     sim: SimResult
     outdir: Path
     cycles: int
     period_s: float
     iface: str
-
-    @cached_property
-    def summary(self) -> dict:
-        return read_summary(self.outdir)
-
-    @cached_property
-    def signals(self) -> dict:
-        return read_signals_csv(self.outdir)
-
-    @cached_property
-    def tx_frames(self) -> List[dict]:
-        return read_tx_frames(self.outdir)
 
     @cached_property
     def expected_rx(self) -> SimRxModel:

@@ -17,6 +17,7 @@ import subprocess
 import threading
 import time
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
@@ -200,3 +201,22 @@ def read_signals_csv(outdir) -> Dict[str, list]:
             for name, value in zip(header, row):
                 cols[name].append(int(value) if name == "cycle" else float(value))
     return cols
+
+
+class RunFiles:
+    """The run directory's files, read once each, for a run record with an `outdir`
+    (`bench.BenchRun`, `acme_board.AcmeRun`)."""
+
+    outdir: Path
+
+    @cached_property
+    def summary(self) -> dict:
+        return read_summary(self.outdir)
+
+    @cached_property
+    def signals(self) -> dict:
+        return read_signals_csv(self.outdir)
+
+    @cached_property
+    def tx_frames(self) -> List[dict]:
+        return read_tx_frames(self.outdir)
