@@ -8,21 +8,23 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use nalgebra::Vector2;
-use vehicle_loop::bench::Mechanics;
-use vehicle_loop::config::BenchConfig;
+use vehicle_loop::mechanics::Mechanics;
 use vehicle_loop::stand::{strokes_from_angles, TestStand};
 use vehicle_loop::vehicle::Vehicle;
 
-fn shipped(name: &str) -> BenchConfig {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(name);
-    BenchConfig::from_file(&path).expect("a shipped config")
+#[path = "../tests/shipped/mod.rs"]
+mod shipped_configs;
+use shipped_configs::Shipped;
+
+fn shipped(name: &str) -> Shipped {
+    shipped_configs::load(name)
 }
 
-fn measure(name: &str, config: &BenchConfig, dt: f64) {
+fn measure(name: &str, config: &Shipped, dt: f64) {
     let mut stand = match &config.vehicle {
-        None => Mechanics::Stand(TestStand::new(&config.stand, &config.actuator).expect("valid bench config")),
+        None => Mechanics::Stand(TestStand::new(&config.stand, &config.actuators()).expect("valid bench config")),
         Some(v) => {
-            Mechanics::Vehicle(Box::new(Vehicle::new(v, &config.stand, &config.actuator).expect("valid vehicle")))
+            Mechanics::Vehicle(Box::new(Vehicle::new(v, &config.stand, &config.actuators()).expect("valid vehicle")))
         }
     };
     let q_cmd = Vector2::new(1.0f64.to_radians(), -0.5f64.to_radians());
@@ -51,7 +53,7 @@ fn measure(name: &str, config: &BenchConfig, dt: f64) {
 }
 
 fn main() {
-    let default = BenchConfig::embedded().expect("embedded config");
+    let default = shipped("callisto.toml");
     measure("PDE 1 / motor 1 / transmission 1 (default)", &default, 1e-4);
     let hifi = shipped("callisto-hifi.toml");
     measure("PDE 3 / motor 3 / transmission 6 (hifi)", &hifi, 1e-4);

@@ -17,7 +17,7 @@ use ema_models::ParamError;
 /// `[vehicle.aero]`: coefficient tables and the atmosphere.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
-pub struct AeroConfig {
+pub struct AeroParams {
     /// Reference area, m².
     pub reference_area_m2: f64,
     /// Air density at the launch site, kg/m³.
@@ -54,7 +54,7 @@ fn speed_of_sound() -> f64 {
 /// A validated aerodynamic model.
 #[derive(Clone, Debug)]
 pub struct Aero {
-    config: AeroConfig,
+    config: AeroParams,
 }
 
 /// The aerodynamic load at one instant, structure axes.
@@ -74,7 +74,7 @@ pub struct AeroLoad {
 
 impl Aero {
     /// Check the tables: sizes, increasing axes, finite values.
-    pub fn new(config: &AeroConfig) -> Result<Self, ParamError> {
+    pub fn new(config: &AeroParams) -> Result<Self, ParamError> {
         let positive = |key: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
@@ -184,8 +184,8 @@ fn bracket(axis: &[f64], x: f64) -> (usize, f64) {
 mod tests {
     use super::*;
 
-    fn config() -> AeroConfig {
-        AeroConfig {
+    fn config() -> AeroParams {
+        AeroParams {
             reference_area_m2: 0.8,
             density_kg_m3: 1.2,
             scale_height_m: 8000.0,
@@ -226,7 +226,7 @@ mod tests {
 
     #[test]
     fn bad_tables_name_their_key() {
-        type Edit = fn(&mut AeroConfig);
+        type Edit = fn(&mut AeroParams);
         let cases: [(&str, Edit); 4] = [
             ("vehicle.aero.reference_area_m2", |c| c.reference_area_m2 = 0.0),
             ("vehicle.aero.mach", |c| c.mach = vec![0.0, 2.0, 1.0]),

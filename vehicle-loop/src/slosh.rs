@@ -53,7 +53,7 @@ fn default_levels() -> usize {
 /// `[[vehicle.tank]]` config record.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
-pub struct TankConfig {
+pub struct TankParams {
     /// Tank name used in error keys, e.g. `LOX`.
     pub name: String,
     /// Inner radius, m.
@@ -195,7 +195,7 @@ pub struct SloshTable {
 
 impl SloshTable {
     /// Builds the table, computed from the closed forms or taken from `c.table`, after validating `c`.
-    pub fn from_config(c: &TankConfig) -> Result<SloshTable, ParamError> {
+    pub fn from_config(c: &TankParams) -> Result<SloshTable, ParamError> {
         let key = |f: &str| format!("vehicle.tank[{}].{f}", c.name);
         let err = |f: &str, why: String| Err(ParamError::new(key(f), why));
         for (f, v) in [("radius_m", c.radius_m), ("height_m", c.height_m), ("density_kg_m3", c.density_kg_m3)] {
@@ -344,8 +344,8 @@ mod tests {
 
     const G: f64 = 9.80665;
 
-    fn lox() -> TankConfig {
-        TankConfig {
+    fn lox() -> TankParams {
+        TankParams {
             name: "LOX".into(),
             radius_m: 0.5,
             height_m: 3.0,
@@ -403,7 +403,7 @@ mod tests {
     #[test]
     fn table_rows_preserve_mass_com_and_inertia() {
         for modes in 0..=3 {
-            let table = SloshTable::from_config(&TankConfig { slosh_modes: modes, ..lox() }).unwrap();
+            let table = SloshTable::from_config(&TankParams { slosh_modes: modes, ..lox() }).unwrap();
             assert_eq!(table.rows().len(), 41);
             for s in &table.rows()[1..] {
                 let m_t = s.liquid_mass_kg;
@@ -469,7 +469,7 @@ mod tests {
         assert_eq!(table.d_dm(table.capacity_kg()), table.d_dm(table.capacity_kg() - 1.0));
     }
 
-    fn explicit() -> TankConfig {
+    fn explicit() -> TankParams {
         let row = |m: f64, m0: f64, h0: f64, i: [f64; 2], modes: Vec<[f64; 3]>| SloshRowConfig {
             liquid_mass_kg: m,
             fixed_mass_kg: m0,
@@ -477,7 +477,7 @@ mod tests {
             fixed_inertia_kg_m2: i,
             modes,
         };
-        TankConfig {
+        TankParams {
             slosh_modes: 1,
             table: Some(vec![
                 row(0.0, 0.0, 0.0, [0.0, 0.0], vec![[0.0, 0.3, 1.0]]),
@@ -503,15 +503,15 @@ mod tests {
     fn config_parses_with_defaults_and_refuses_unknown_keys() {
         let text = "name = \"LOX\"\nradius_m = 0.5\nheight_m = 3.0\nbottom_m = [10.0, 0.0, 0.0]\n\
                     density_kg_m3 = 1141.0\npropellant_mass_kg = 2000.0\n";
-        let c: TankConfig = toml::from_str(text).unwrap();
+        let c: TankParams = toml::from_str(text).unwrap();
         assert_eq!((c.slosh_modes, c.damping_ratio, c.table_levels, c.table.is_none()), (1, 0.01, 41, true));
-        assert!(toml::from_str::<TankConfig>(&format!("{text}slosh_mode = 2\n")).is_err());
+        assert!(toml::from_str::<TankParams>(&format!("{text}slosh_mode = 2\n")).is_err());
     }
 
     #[test]
     fn bad_config_values_name_the_key() {
-        type Edit = fn(&mut TankConfig);
-        fn rows(c: &mut TankConfig) -> &mut Vec<SloshRowConfig> {
+        type Edit = fn(&mut TankParams);
+        fn rows(c: &mut TankParams) -> &mut Vec<SloshRowConfig> {
             c.table.as_mut().unwrap()
         }
         let cases: Vec<(&str, Edit)> = vec![

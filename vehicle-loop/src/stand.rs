@@ -22,12 +22,12 @@
 use ema_models::{Ema, EmaOutputs, LoadPort, StrokeState};
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, RowVector2, Vector2, Vector3};
 
-use crate::config::{ActuatorConfig, HardStopConfig, StandConfig};
+use crate::params::{ActuatorParams, HardStopParams, StandParams};
 
 /// A one-sided contact at ±`angle_rad`: beyond the stop a spring-damper pushes back;
 /// the damping part is limited by the spring part so the contact never pulls
 /// (Modelica `ElastoGap`). Returns the generalized torque, N·m.
-pub fn hard_stop_torque(stop: &HardStopConfig, angle_rad: f64, rate_rad_s: f64) -> f64 {
+pub fn hard_stop_torque(stop: &HardStopParams, angle_rad: f64, rate_rad_s: f64) -> f64 {
     let limit = stop.angle_deg.to_radians();
     let penetration = angle_rad.abs() - limit;
     if penetration <= 0.0 {
@@ -181,7 +181,7 @@ pub(crate) struct EngineMount {
 
 impl EngineMount {
     /// Geometry and actuators from the configuration (already validated).
-    pub(crate) fn new(stand: &StandConfig, actuators: &[ActuatorConfig]) -> Result<Self, ema_models::ParamError> {
+    pub(crate) fn new(stand: &StandParams, actuators: &[ActuatorParams]) -> Result<Self, ema_models::ParamError> {
         let geometry = [
             ActuatorGeometry::new(actuators[0].structure_attach_m, actuators[0].nozzle_attach_m),
             ActuatorGeometry::new(actuators[1].structure_attach_m, actuators[1].nozzle_attach_m),
@@ -206,7 +206,7 @@ impl EngineMount {
                 ));
             }
             load_mass_kg[k] = 1.0 / compliance;
-            emas.push(Ema::new(&a.ema_params(), load_mass_kg[k]).map_err(|e| e.within(&format!("actuator[{k}]")))?);
+            emas.push(Ema::new(&a.ema, load_mass_kg[k]).map_err(|e| e.within(&format!("actuator[{k}]")))?);
         }
         let jac = Matrix2::from_rows(&[neutral[0].jacobian, neutral[1].jacobian]);
         if jac.determinant().abs() < 1e-6 {
@@ -230,7 +230,7 @@ impl EngineMount {
 /// sets it. Semi-implicit Euler is stable up to ω·dt = 2; we ask ω·dt ≤ 0.2, where its
 /// frequency error is below 0.2% (error ≈ (ω·dt)²/24).
 pub(crate) fn max_step_s(
-    hard_stop: &HardStopConfig,
+    hard_stop: &HardStopParams,
     stop_inertia_kg_m2: f64,
     emas: &[Ema; 2],
     load_mass_kg: &[f64; 2],
@@ -256,7 +256,7 @@ pub struct TestStand {
     mass_kg: f64,
     com_body_m: Vector3<f64>,
     gravity_m_s2: Vector3<f64>,
-    hard_stop: HardStopConfig,
+    hard_stop: HardStopParams,
     /// Smaller of the nozzle's own inertias about the two gimbal axes, kg·m².
     stop_inertia_kg_m2: f64,
     /// The load's inertia seen along each stroke at zero deflection, kg.
@@ -270,7 +270,7 @@ pub struct TestStand {
 
 impl TestStand {
     /// Build from the configuration (already validated).
-    pub fn new(stand: &StandConfig, actuators: &[ActuatorConfig]) -> Result<Self, ema_models::ParamError> {
+    pub fn new(stand: &StandParams, actuators: &[ActuatorParams]) -> Result<Self, ema_models::ParamError> {
         let mount = EngineMount::new(stand, actuators)?;
         let zero = Vector2::zeros();
         let mut test_stand = TestStand {
@@ -413,11 +413,10 @@ impl TestStand {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::BenchConfig;
 
     fn default_stand() -> TestStand {
-        let c = BenchConfig::embedded().unwrap();
-        TestStand::new(&c.stand, &c.actuator).unwrap()
+        let c = crate::shipped::load("callisto.toml");
+        TestStand::new(&c.stand, &c.actuators()).unwrap()
     }
 
     fn grid() -> impl Iterator<Item = Vector2<f64>> {
@@ -544,10 +543,9 @@ mod tests {
 #[cfg(test)]
 mod hard_stop_tests {
     use super::*;
-    use crate::config::BenchConfig;
 
-    fn stop(damping: f64) -> HardStopConfig {
-        HardStopConfig { angle_deg: 7.0, stiffness_n_m_per_rad: 2.0e6, damping_n_m_s_per_rad: damping }
+    fn stop(damping: f64) -> HardStopParams {
+        HardStopParams { angle_deg: 7.0, stiffness_n_m_per_rad: 2.0e6, damping_n_m_s_per_rad: damping }
     }
 
     #[test]
@@ -569,10 +567,10 @@ mod hard_stop_tests {
     /// through the lever arm at the stop angle).
     #[test]
     fn an_undamped_impact_is_elastic_with_the_closed_form_penetration() {
-        let mut c = BenchConfig::embedded().unwrap();
+        let mut c = crate::shipped::load("callisto.toml");
         c.stand.gravity_m_s2 = [0.0; 3];
         c.stand.hard_stop = stop(0.0);
-        let mut stand = TestStand::new(&c.stand, &c.actuator).unwrap();
+        let mut stand = TestStand::new(&c.stand, &c.actuators()).unwrap();
         let rigid = stand.emas()[0].rotor_inertia_kg_m2() * stand.emas()[0].ratio_rad_per_m().powi(2);
         let ports = [LoadPort { force_n: 0.0, rigid_mass_kg: rigid }; 2];
         let v0 = 0.5;

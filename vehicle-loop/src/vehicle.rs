@@ -49,7 +49,7 @@ use ema_models::{Ema, EmaOutputs, LoadPort, StrokeState};
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Matrix6, Quaternion, UnitQuaternion, Vector2, Vector3, Vector6};
 
 use crate::aero::{Aero, AeroLoad};
-use crate::config::{ActuatorConfig, HardStopConfig, StandConfig, SuppressionConfig, VehicleConfig, VehicleMode};
+use crate::params::{ActuatorParams, HardStopParams, StandParams, SuppressionParams, VehicleMode, VehicleParams};
 use crate::slosh::{SloshState, SloshTable};
 use crate::stand::{
     hard_stop_torque, max_step_s, stroke_kinematics_at, ActuatorGeometry, EngineMount, Pose, StrokeKinematics,
@@ -210,7 +210,7 @@ pub struct Vehicle {
     emas: [Ema; 2],
     load_mass_kg: [f64; 2],
     stop_inertia_kg_m2: f64,
-    hard_stop: HardStopConfig,
+    hard_stop: HardStopParams,
     engine: Child,
     dry_mass_kg: f64,
     dry_com_s: Vector3<f64>,
@@ -222,7 +222,7 @@ pub struct Vehicle {
     gravity_w: Vector3<f64>,
     imu_s: Vector3<f64>,
     aero: Option<Aero>,
-    suppression: SuppressionConfig,
+    suppression: SuppressionParams,
     children: usize,
     state: State,
     time_s: f64,
@@ -234,9 +234,9 @@ pub struct Vehicle {
 impl Vehicle {
     /// Build from the configuration (already validated).
     pub fn new(
-        vehicle: &VehicleConfig,
-        stand: &StandConfig,
-        actuators: &[ActuatorConfig],
+        vehicle: &VehicleParams,
+        stand: &StandParams,
+        actuators: &[ActuatorParams],
     ) -> Result<Self, ema_models::ParamError> {
         let mount = EngineMount::new(stand, actuators)?;
         let mut tanks = Vec::with_capacity(vehicle.tank.len());

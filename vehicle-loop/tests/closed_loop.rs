@@ -12,18 +12,18 @@
 //! kinematics (and mix both actuators) for nothing.
 
 use std::f64::consts::{FRAC_1_SQRT_2, TAU};
-use std::path::Path;
 
 use nalgebra::{Complex, Vector2, Vector3};
-use vehicle_loop::config::BenchConfig;
 use vehicle_loop::stand::{strokes_from_angles, TestStand};
 
-fn config(name: &str) -> BenchConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(name);
-    BenchConfig::from_file(&path).expect("a shipped configuration")
+mod shipped;
+use shipped::Shipped;
+
+fn config(name: &str) -> Shipped {
+    shipped::load(name)
 }
 
-fn physics_step_s(c: &BenchConfig) -> f64 {
+fn physics_step_s(c: &Shipped) -> f64 {
     c.loop_.period_s / f64::from(c.loop_.substeps)
 }
 
@@ -44,7 +44,7 @@ impl DesignedLoop {
         DesignedLoop { a2, kp: (w * w + 2.0 * zeta * w * p) / a2, ki: w * w * p / a2 }
     }
 
-    fn of(c: &BenchConfig) -> Self {
+    fn of(c: &Shipped) -> Self {
         let p = &c.actuator[0].controller;
         for a in &c.actuator {
             assert_eq!(&a.controller, p, "both actuators are tuned alike in the shipped configs");
@@ -130,7 +130,7 @@ const SETTLE_S: f64 = 0.4;
 const WINDOW_S: f64 = 0.4;
 
 /// Frequencies around the design's crossings: 13 points from 0.8ω to 2.4ω, 9.6% apart.
-fn frequency_grid(c: &BenchConfig) -> Vec<f64> {
+fn frequency_grid(c: &Shipped) -> Vec<f64> {
     let w = c.actuator[0].controller.natural_frequency_rad_s;
     (0..13).map(|k| 0.8 * w * 3f64.powf(f64::from(k) / 12.0)).collect()
 }
@@ -138,9 +138,9 @@ fn frequency_grid(c: &BenchConfig) -> Vec<f64> {
 /// Each actuator's stroke over its stroke command at each frequency, both axes driven by
 /// `amplitude_deg`·sin(Ωt) at once (their coupling is of second order: it lands at 2Ω, which
 /// whole-period correlation rejects). Commands change every physics step; no limit may act.
-fn sweep(c: &BenchConfig, amplitude_deg: f64, freqs: &[f64]) -> Vec<[Complex<f64>; 2]> {
+fn sweep(c: &Shipped, amplitude_deg: f64, freqs: &[f64]) -> Vec<[Complex<f64>; 2]> {
     let dt = physics_step_s(c);
-    let mut stand = TestStand::new(&c.stand, &c.actuator).expect("valid stand");
+    let mut stand = TestStand::new(&c.stand, &c.actuators()).expect("valid stand");
     let amplitude = amplitude_deg.to_radians();
     freqs
         .iter()
@@ -188,7 +188,7 @@ fn interpolated_crossing(freqs: &[f64], values: &[f64], level: f64) -> Option<f6
 }
 
 /// Measured −3 dB and −90° frequencies of each actuator's stroke loop, rad/s.
-fn measured_crossings(c: &BenchConfig, amplitude_deg: f64) -> [(f64, f64); 2] {
+fn measured_crossings(c: &Shipped, amplitude_deg: f64) -> [(f64, f64); 2] {
     let freqs = frequency_grid(c);
     let points = sweep(c, amplitude_deg, &freqs);
     [0, 1].map(|k| {
@@ -316,7 +316,7 @@ struct PitchChain {
 }
 
 impl PitchChain {
-    fn of(c: &BenchConfig) -> Self {
+    fn of(c: &Shipped) -> Self {
         let a = &c.actuator[0];
         let t = &a.transmission;
         let ratio = TAU / t.lead_m;
@@ -379,7 +379,7 @@ impl PitchChain {
 /// `P_ref(ω/ω_ref)^k/ω`; the core loss `P_ref(r_h·ω_ref/ω_e + 1 − r_h)(v/V_ref)²/ω` with the
 /// induced voltage taken as the back-EMF ψ·p·ω; the magnet loss's current-free share
 /// `c·P_ref/ω_ref`. Returns (friction, core + magnet).
-fn motor_loss_torques_n_m(c: &BenchConfig, w: f64) -> (f64, f64) {
+fn motor_loss_torques_n_m(c: &Shipped, w: f64) -> (f64, f64) {
     let m = &c.actuator[0].motor;
     let Some(l) = m.losses.as_ref().filter(|_| m.level >= 3) else { return (0.0, 0.0) };
     let friction = l.friction_ref_power_w * (w / l.friction_ref_speed_rad_s).powf(l.friction_exponent) / w;
@@ -410,9 +410,9 @@ struct Sample {
 /// Hold −5° pitch for 1 s, command +5° at t = 0, and once the pitch passes `reverse_at_deg`
 /// command −5° again; record EMA1 until 25 ms after the reversal. Returns the samples from
 /// t = 0 and the index of the first sample after the reversal.
-fn slew_and_reverse(c: &BenchConfig, reverse_at_deg: f64) -> (Vec<Sample>, usize) {
+fn slew_and_reverse(c: &Shipped, reverse_at_deg: f64) -> (Vec<Sample>, usize) {
     let dt = physics_step_s(c);
-    let mut stand = TestStand::new(&c.stand, &c.actuator).expect("valid stand");
+    let mut stand = TestStand::new(&c.stand, &c.actuators()).expect("valid stand");
     let at = |deg: f64| Vector2::new(deg.to_radians(), 0.0);
     for _ in 0..(1.0 / dt).round() as usize {
         stand.step(strokes_from_angles(stand.geometry(), at(-5.0)), dt);
@@ -474,7 +474,7 @@ fn mean(samples: &[Sample], f: impl Fn(&Sample) -> f64) -> f64 {
 /// drive and 6% for the dq drive, which tracks the demand only so well at high speed: there,
 /// where the DC-bus voltage limits it, the torque it delivers overshoots the demand by up to
 /// ~27% for ~2 ms, then runs 2–5% short.
-fn check_rate_and_torque_limits(name: &str, c: &BenchConfig) {
+fn check_rate_and_torque_limits(name: &str, c: &Shipped) {
     let chain = PitchChain::of(c);
     let (samples, reversal) = slew_and_reverse(c, 1.8);
     let (w_max, n) = (chain.speed_limit_rad_s, chain.ratio);

@@ -4,25 +4,26 @@
 //! configuration, never from the model.
 
 use std::f64::consts::PI;
-use std::path::Path;
 
 use nalgebra::{Matrix3, Vector2, Vector3};
-use vehicle_loop::config::{BenchConfig, VehicleConfig, VehicleMode};
+use vehicle_loop::params::{VehicleMode, VehicleParams};
 use vehicle_loop::stand::strokes_from_angles;
 use vehicle_loop::vehicle::Vehicle;
 
 const DT: f64 = 1e-4;
 
-fn flight_config() -> BenchConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/callisto-flight.toml");
-    BenchConfig::from_file(&path).expect("the shipped flight config loads")
+mod shipped;
+use shipped::Shipped;
+
+fn flight_config() -> Shipped {
+    shipped::load("callisto-flight.toml")
 }
 
-fn build(c: &BenchConfig) -> Vehicle {
-    Vehicle::new(c.vehicle.as_ref().unwrap(), &c.stand, &c.actuator).expect("valid vehicle")
+fn build(c: &Shipped) -> Vehicle {
+    Vehicle::new(c.vehicle.as_ref().unwrap(), &c.stand, &c.actuators()).expect("valid vehicle")
 }
 
-fn vehicle_cfg(c: &mut BenchConfig) -> &mut VehicleConfig {
+fn vehicle_cfg(c: &mut Shipped) -> &mut VehicleParams {
     c.vehicle.as_mut().unwrap()
 }
 
@@ -233,7 +234,7 @@ fn liquid(radius: f64, density: f64, mass: f64) -> (f64, [f64; 2]) {
 
 /// Mass, CoM and inertia about the CoM (S axes) of the vehicle at rest with the pendulums
 /// hanging, from the configuration's parts and the liquid's closed forms.
-fn expected_mass_properties(c: &BenchConfig, liquid_kg: &[f64]) -> (f64, Vector3<f64>, Matrix3<f64>) {
+fn expected_mass_properties(c: &Shipped, liquid_kg: &[f64]) -> (f64, Vector3<f64>, Matrix3<f64>) {
     let vc = c.vehicle.as_ref().unwrap();
     let n = &c.stand.nozzle;
     let j = n.inertia_about_gimbal_kg_m2;
@@ -355,7 +356,7 @@ fn drag_decelerates_the_vehicle_as_the_closed_form() {
     let v0 = 200.0;
     vc.initial_velocity_m_s = [v0, 0.0, 0.0];
     let (area, density, ca) = (0.95, 1.1, 0.45);
-    vc.aero = Some(vehicle_loop::aero::AeroConfig {
+    vc.aero = Some(vehicle_loop::aero::AeroParams {
         reference_area_m2: area,
         density_kg_m3: density,
         scale_height_m: 1e15,

@@ -20,11 +20,11 @@ use std::error::Error;
 use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
 
+use bench::config::BenchConfig;
 use ema_models::TransmissionParams;
 use linear_tf::LinearActuator;
 use nalgebra::Vector2;
 use plotters::prelude::*;
-use vehicle_loop::config::BenchConfig;
 use vehicle_loop::stand::{strokes_from_angles, TestStand};
 
 /// Length of the profile, s.
@@ -64,7 +64,7 @@ struct Trace {
 
 /// Fly the profile on the stand of `config`.
 fn fly_stand(config: &BenchConfig) -> Result<Trace, Box<dyn Error>> {
-    let mut stand = TestStand::new(&config.stand, &config.actuator)?;
+    let mut stand = TestStand::new(&config.stand, &config.actuator_params())?;
     let (period, substeps) = (config.loop_.period_s, config.loop_.substeps);
     let dt = period / f64::from(substeps);
     let cycles = (DURATION_S / period).round() as usize;

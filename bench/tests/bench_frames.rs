@@ -1,19 +1,20 @@
 //! The bench's read path against hostile and malformed input, without any bus:
 //! frames go straight into the system, as the loop would hand them over.
 
+use bench::config::BenchConfig;
+use bench::protocol::BenchProtocol;
+use bench::system::TvcBench;
 use can_protocol::{CanId, Database, E2eSender, Frame, TVC_BENCH_DBC};
 use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
 use proptest::prelude::*;
-use vehicle_loop::bench::{Mechanics, TvcBench};
-use vehicle_loop::config::BenchConfig;
-use vehicle_loop::protocol::BenchProtocol;
+use vehicle_loop::mechanics::Mechanics;
 use vehicle_loop::stand::TestStand;
 
 fn bench() -> TvcBench {
     let c = BenchConfig::embedded().unwrap();
     let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
     let protocol = BenchProtocol::new(db, c.loop_.period_s, c.bus.max_counter_jump).unwrap();
-    let stand = TestStand::new(&c.stand, &c.actuator).unwrap();
+    let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
     TvcBench::new(protocol, Mechanics::Stand(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps)
 }
 
@@ -222,7 +223,7 @@ fn cycle(b: &mut TvcBench, k: u64, frames: &[Frame]) -> (f64, f64, u64) {
 /// next valid command ends it.
 #[test]
 fn the_watchdog_trips_after_its_timeout_and_the_next_command_ends_it() {
-    use vehicle_loop::config::{SafeAction, WatchdogConfig};
+    use bench::config::{SafeAction, WatchdogConfig};
     for action in [SafeAction::Neutral, SafeAction::Hold, SafeAction::ZeroTorque] {
         let mut b = bench();
         b.set_watchdog(&WatchdogConfig { command_timeout_s: 0.05, safe_action: action }, 1e-3);
@@ -281,7 +282,7 @@ fn the_watchdog_trips_after_its_timeout_and_the_next_command_ends_it() {
 
 mod faults {
     use super::*;
-    use vehicle_loop::faults::{FaultConfig, FaultKind, FaultSet};
+    use bench::faults::{FaultConfig, FaultKind, FaultSet};
 
     fn fault(kind: FaultKind, target: &str, at_s: Option<f64>, until_s: Option<f64>, value: f64) -> FaultConfig {
         FaultConfig {

@@ -21,7 +21,7 @@ fn a_malformed_config_names_file_key_and_reason() {
     let dir = std::env::temp_dir().join(format!("tvc-hil-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("broken.toml");
-    let text = vehicle_loop::config::DEFAULT_CONFIG_TOML.replacen("substeps = 10", "substeps = -3", 1);
+    let text = bench::config::DEFAULT_CONFIG_TOML.replacen("substeps = 10", "substeps = -3", 1);
     std::fs::write(&path, text).unwrap();
     let (code, _, err) = run(&["run", "--config", path.to_str().unwrap()]);
     assert_eq!(code, 2, "{err}");
@@ -75,7 +75,7 @@ fn a_step_too_large_for_the_chosen_levels_is_refused_with_the_largest_allowed() 
     let dir = std::env::temp_dir().join(format!("tvc-hil-step-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("stiff.toml");
-    let text = vehicle_loop::config::DEFAULT_CONFIG_TOML.replacen("substeps = 10", "substeps = 1", 1).replace(
+    let text = bench::config::DEFAULT_CONFIG_TOML.replacen("substeps = 10", "substeps = 1", 1).replace(
         "level = 1                        # rigid, lossless roller screw",
         "level = 2\nefficiency = 0.85\nstiffness_n_per_m = 5.0e7\ndamping_n_s_per_m = 2.0e3",
     );
@@ -148,7 +148,7 @@ fn a_run_directory_holds_the_config_the_can_trace_and_the_histograms() {
     let (code, out, err) = run(&["run", "--clock", "stepped", "--duration", "0.2", "--out", dir.to_str().unwrap()]);
     assert_eq!(code, 0, "{out}{err}");
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
-    assert_eq!(config, vehicle_loop::config::DEFAULT_CONFIG_TOML);
+    assert_eq!(config, bench::config::DEFAULT_CONFIG_TOML);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["cycles"], cycles);
@@ -447,5 +447,25 @@ fn a_scenario_file_brings_its_faults() {
     let (code, _, err) = run(&["run", "--scenario", scenario.to_str().unwrap(), "--duration", "0.01"]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("unknown field") && err.contains("watchdog"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// On the shipped default (EMA1 a level-1 torque source) an open-phase fault is refused at
+/// start, naming the fault and why, before the run begins.
+#[test]
+fn an_open_phase_on_a_torque_source_motor_is_refused_at_start() {
+    use bench::config::DEFAULT_CONFIG_TOML;
+    let dir = std::env::temp_dir().join(format!("tvc-hil-open-phase-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("open.toml");
+    let fault = "\n[[fault]]\nname = \"open\"\nkind = \"open_phase\"\ntarget = \"EMA1\"\nphase = \"b\"\nat_s = 0.1\n";
+    std::fs::write(&path, format!("{DEFAULT_CONFIG_TOML}{fault}")).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tvc-hil"))
+        .args(["run", "--config", path.to_str().unwrap(), "--duration", "0.2", "--clock", "stepped"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("fault[0].kind") && err.contains("open_phase needs a motor with phase windings"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }

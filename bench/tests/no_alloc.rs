@@ -10,12 +10,13 @@ use std::cell::Cell;
 use std::path::Path;
 use std::time::Duration;
 
+use bench::config::BenchConfig;
+use bench::protocol::BenchProtocol;
+use bench::system::TvcBench;
 use can_protocol::{Database, TVC_BENCH_DBC};
 use hil_core::log::{LogLayout, LogWriter};
 use hil_core::{ClockMode, LoopbackBus, OverrunPolicy, RunLimits, Runner, RunnerOptions, StopReason};
-use vehicle_loop::bench::{Mechanics, TvcBench};
-use vehicle_loop::config::BenchConfig;
-use vehicle_loop::protocol::BenchProtocol;
+use vehicle_loop::mechanics::Mechanics;
 use vehicle_loop::stand::TestStand;
 use vehicle_loop::vehicle::Vehicle;
 
@@ -75,8 +76,8 @@ fn allocations_in_run_with(config: &str, extra: &str, cycles: u64) -> u64 {
     let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
     let protocol = BenchProtocol::new(db.clone(), period_s, c.bus.max_counter_jump).unwrap();
     let stand = match &c.vehicle {
-        None => Mechanics::Stand(TestStand::new(&c.stand, &c.actuator).unwrap()),
-        Some(v) => Mechanics::Vehicle(Box::new(Vehicle::new(v, &c.stand, &c.actuator).unwrap())),
+        None => Mechanics::Stand(TestStand::new(&c.stand, &c.actuator_params()).unwrap()),
+        Some(v) => Mechanics::Vehicle(Box::new(Vehicle::new(v, &c.stand, &c.actuator_params()).unwrap())),
     };
     let mut bench = TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, period_s, substeps);
     if let Some(w) = &c.watchdog {
@@ -84,7 +85,7 @@ fn allocations_in_run_with(config: &str, extra: &str, cycles: u64) -> u64 {
     }
     if !c.fault.is_empty() {
         let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
-        bench.set_faults(vehicle_loop::faults::FaultSet::new(&c.fault, &names, &db, period_s).unwrap());
+        bench.set_faults(bench::faults::FaultSet::new(&c.fault, &names, &db, period_s).unwrap());
     }
     let dir = std::env::temp_dir().join(format!("tvc-hil-no-alloc-{}-{cycles}", std::process::id()));
     let layout = LogLayout {
@@ -96,8 +97,7 @@ fn allocations_in_run_with(config: &str, extra: &str, cycles: u64) -> u64 {
     };
     let (log, writer) = LogWriter::start(layout, 1 << 16).unwrap();
     let (sim, peer) = LoopbackBus::pair(4096);
-    let standin =
-        vehicle_loop::standin::spawn(peer, db.clone(), c.standin.steps.clone(), period_s, false, cycles).unwrap();
+    let standin = bench::standin::spawn(peer, db.clone(), c.standin.steps.clone(), period_s, false, cycles).unwrap();
     let options = RunnerOptions {
         overrun_policy: OverrunPolicy::Skip,
         periodic_rx: vec![(db.message("TVC_CMD").unwrap().id, "TVC_CMD".into())],
@@ -218,8 +218,8 @@ use can_protocol::DataIdMode;
 /// 0..=14 over and over) and takes the feedback; the mapped receive and transmit allocate
 /// nothing per cycle.
 fn allocations_in_mapped_run(cycles: u64) -> u64 {
+    use bench::mapping::{MappedProtocol, MappingContext, MappingFile};
     use std::sync::atomic::{AtomicBool, Ordering};
-    use vehicle_loop::mapping::{MappedProtocol, MappingContext, MappingFile};
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let c = BenchConfig::from_file(&root.join("configs/callisto-acme-fd.toml")).unwrap();
     let period_s = 200e-6;
@@ -235,7 +235,7 @@ fn allocations_in_mapped_run(cycles: u64) -> u64 {
     };
     // Rates are checked against the period: the 10 ms message is 50 periods of 200 µs.
     let protocol = MappedProtocol::new(db.clone(), &mapping, ctx).unwrap();
-    let stand = Mechanics::Stand(TestStand::new(&c.stand, &c.actuator).unwrap());
+    let stand = Mechanics::Stand(TestStand::new(&c.stand, &c.actuator_params()).unwrap());
     let mut bench = TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, period_s, substeps);
     bench.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
     let frames: Vec<can_protocol::Frame> = P1_VECTORS

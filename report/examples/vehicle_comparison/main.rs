@@ -24,9 +24,10 @@
 use std::error::Error;
 use std::path::{Path, PathBuf};
 
+use bench::config::{ActuatorConfig, BenchConfig};
 use nalgebra::{Quaternion, UnitQuaternion, Vector2, Vector3};
 use plotters::prelude::*;
-use vehicle_loop::config::{ActuatorConfig, BenchConfig, StandConfig, VehicleConfig};
+use vehicle_loop::params::{StandParams, VehicleParams};
 use vehicle_loop::slosh::cylinder_slosh;
 use vehicle_loop::stand::strokes_from_angles;
 use vehicle_loop::vehicle::{MassProperties, Vehicle, VehicleOutputs};
@@ -84,7 +85,12 @@ struct Design {
 }
 
 /// A vehicle to fly: name, vehicle, engine mount, actuators.
-type Case = (&'static str, VehicleConfig, StandConfig, Vec<ActuatorConfig>);
+type Case = (&'static str, VehicleParams, StandParams, Vec<ActuatorConfig>);
+
+/// The mechanics' view of configured actuators.
+fn physics(actuators: &[ActuatorConfig]) -> Vec<vehicle_loop::params::ActuatorParams> {
+    actuators.iter().map(ActuatorConfig::physics).collect()
+}
 
 /// One run, sampled at the end of each loop period; angles deg, rates deg/s.
 #[derive(Default)]
@@ -105,7 +111,7 @@ struct Trace {
 }
 
 fn fly(case: &Case, d: &Design, period: f64, substeps: u32) -> Result<Trace, Box<dyn Error>> {
-    let mut v = Vehicle::new(&case.1, &case.2, &case.3)?;
+    let mut v = Vehicle::new(&case.1, &case.2, &physics(&case.3))?;
     let dt = period / f64::from(substeps);
     let limit = case.2.gimbal_limit_deg.to_radians();
     let mut tr = Trace { mass0: Some(v.mass_properties()), ..Default::default() };
@@ -145,7 +151,7 @@ fn fly(case: &Case, d: &Design, period: f64, substeps: u32) -> Result<Trace, Box
 /// The rigid-body vehicle: the engine's mass and inertia, all but `ENGINE_REMAINDER` of them,
 /// moved into the dry vehicle (parallel-axis shifts to the new dry CoM; every CoM is on the x
 /// axis, so the inertia stays diagonal).
-fn merge_engine(vehicle: &mut VehicleConfig, stand: &mut StandConfig) {
+fn merge_engine(vehicle: &mut VehicleParams, stand: &mut StandParams) {
     let n = &mut stand.nozzle;
     let s = 1.0 - ENGINE_REMAINDER;
     let (me, le, i) = (s * n.mass_kg, n.com_offset_m, n.inertia_about_gimbal_kg_m2);
@@ -327,7 +333,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         ("H as B with slosh", base.clone(), flight.stand.clone(), hifi.actuator.clone()),
     ];
 
-    let v0 = Vehicle::new(&cases[0].1, &cases[0].2, &cases[0].3)?;
+    let v0 = Vehicle::new(&cases[0].1, &cases[0].2, &physics(&cases[0].3))?;
     let mp = v0.mass_properties();
     let (t0, lc) = (v0.outputs().thrust_n, -mp.com_s_m[0]);
     let n = &flight.stand.nozzle;

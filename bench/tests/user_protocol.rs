@@ -7,12 +7,13 @@
 
 use std::path::{Path, PathBuf};
 
+use bench::config::{BenchConfig, ConfigError};
+use bench::mapping::{MappedProtocol, MappingContext, MappingFile, SimSignals};
+use bench::system::{BoardSensors, TvcBench};
 use can_protocol::{CanId, DataIdMode, Database, Frame};
 use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
 use proptest::prelude::*;
-use vehicle_loop::bench::{BoardSensors, Mechanics, TvcBench};
-use vehicle_loop::config::{BenchConfig, ConfigError};
-use vehicle_loop::mapping::{MappedProtocol, MappingContext, MappingFile, SimSignals};
+use vehicle_loop::mechanics::Mechanics;
 use vehicle_loop::stand::TestStand;
 
 include!("../../can-protocol/tests/data/e2e_p1_vectors.rs");
@@ -57,7 +58,7 @@ fn resolve(text: &str) -> Result<MappedProtocol, ConfigError> {
 fn acme_bench() -> TvcBench {
     let c = acme_config();
     let protocol = resolve(&acme_mapping_text()).expect("the example mapping resolves");
-    let stand = TestStand::new(&c.stand, &c.actuator).unwrap();
+    let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
     let mut b =
         TvcBench::new(protocol, Mechanics::Stand(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
     b.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
@@ -271,13 +272,7 @@ fn scaling_offsets_wrapping_constants_and_rates() {
     let (kind, inbounds) = p.receive(&rx(f));
     assert_eq!(kind, FrameKind::Command);
     let got: Vec<_> = inbounds.iter().collect();
-    assert_eq!(
-        got,
-        [vehicle_loop::protocol::Inbound::Command(vehicle_loop::protocol::TvcCommand {
-            pitch_deg: 3.0,
-            yaw_deg: -2.5
-        })]
-    );
+    assert_eq!(got, [bench::protocol::Inbound::Command(bench::protocol::TvcCommand { pitch_deg: 3.0, yaw_deg: -2.5 })]);
     assert_eq!(p.counters().cmd_accepted, 1);
 }
 
@@ -409,7 +404,7 @@ adc_bits = 12
     let c = BenchConfig::from_toml(&text, "acme-sensors.toml").expect("board sensors parse");
     let mapping = MappingFile::from_toml(&acme_mapping_text(), "acme-ema-fd.toml").unwrap();
     let protocol = MappedProtocol::new(acme_db(), &mapping, context(&c)).unwrap();
-    let stand = TestStand::new(&c.stand, &c.actuator).unwrap();
+    let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
     let mut b =
         TvcBench::new(protocol, Mechanics::Stand(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
     b.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
@@ -529,7 +524,7 @@ signals = [
     let (kind, inbounds) = p.receive(&rx(f));
     assert_eq!(kind, FrameKind::Command);
     let got: Vec<_> = inbounds.iter().collect();
-    use vehicle_loop::protocol::Inbound::TorqueDemand;
+    use bench::protocol::Inbound::TorqueDemand;
     assert_eq!(got.len(), 2);
     match (got[0], got[1]) {
         (TorqueDemand { actuator: 0, torque_n_m: t1 }, TorqueDemand { actuator: 1, torque_n_m: t2 }) => {
@@ -577,10 +572,7 @@ signals = [
     let (kind, inbounds) = p.receive(&rx(f));
     assert_eq!(kind, FrameKind::Command);
     let got: Vec<_> = inbounds.iter().collect();
-    assert_eq!(
-        got,
-        [vehicle_loop::protocol::Inbound::PhaseVoltageDemand { actuator: 1, volts_abc: [12.0, -7.5, -4.5] }]
-    );
+    assert_eq!(got, [bench::protocol::Inbound::PhaseVoltageDemand { actuator: 1, volts_abc: [12.0, -7.5, -4.5] }]);
     let partial = mapping.replace("    { signal = \"Vc\", to = \"ema2.voltage_c_v\" },\n", "");
     let err = load(&partial).unwrap_err().to_string();
     assert!(err.contains("`ema2.voltage_a_v` needs `ema2.voltage_c_v`"), "{err}");
@@ -598,7 +590,7 @@ signals = [
 /// it and drives again in the same cycle.
 #[test]
 fn a_silent_board_trips_the_watchdog_and_its_next_demand_recovers() {
-    use vehicle_loop::config::{SafeAction, WatchdogConfig};
+    use bench::config::{SafeAction, WatchdogConfig};
     let mut b = acme_bench();
     b.set_watchdog(&WatchdogConfig { command_timeout_s: 0.010, safe_action: SafeAction::Hold }, 0.001);
     let feedback = acme_db().message("ACT_FEEDBACK").unwrap().clone();

@@ -201,7 +201,7 @@ fn parse_first(value: &str, slot: &mut Option<u64>) -> Result<(), String> {
 }
 
 /// Figures from parsed output. Percentiles are the smallest bucket at which the cumulative
-/// count reaches ⌈q·n⌉ ([`crate::report::quantile_rank`], n counting the overflows). A percentile that falls among the
+/// count reaches ⌈q·n⌉ ([`crate::quantile_rank`], n counting the overflows). A percentile that falls among the
 /// overflows is reported as the histogram's range, a lower bound: that errs against the
 /// loop in the loop-vs-cyclictest ratio, never for it.
 pub fn latency(out: &CyclictestOutput) -> LatencyUs {
@@ -212,7 +212,7 @@ pub fn latency(out: &CyclictestOutput) -> LatencyUs {
         return LatencyUs::default();
     }
     let quantile = |q: f64| {
-        let target = crate::report::quantile_rank(count, q);
+        let target = crate::quantile_rank(count, q);
         let mut cumulative = 0;
         for &(us, c) in &out.histogram_us {
             cumulative = u64::saturating_add(cumulative, c);

@@ -1,164 +1,33 @@
-//! The `tvc-hil` command line: parse arguments, build the bench from its
-//! configuration, open the bus, run the loop, report.
+//! `tvc-hil run`: resolve the configuration and the command line into a plan, build the
+//! bench, open the bus, run the loop on its own thread, then summarize.
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use bench::config::{BenchConfig, ClockKind, ConfigError};
+use bench::mapping::{MappedProtocol, MappingContext, MappingFile};
+use bench::protocol::BenchProtocol;
+use bench::standin;
+use bench::system::{BoardSensors, BusProtocol, TvcBench};
 use can_protocol::{Database, TVC_BENCH_DBC};
-use clap::{Args, Parser, Subcommand};
 use hil_core::log::{LogLayout, LogWriter};
 use hil_core::rt::{RtRequest, RtStatus};
 use hil_core::{
     Bus, ClockMode, LoopbackBus, OverrunPolicy, RunLimits, RunReport, Runner, RunnerOptions, SocketCanBus, StopReason,
 };
-use serde_json::json;
-use thiserror::Error;
+use vehicle_loop::mechanics::Mechanics;
+use vehicle_loop::stand::TestStand;
+use vehicle_loop::vehicle::Vehicle;
 
-use crate::bench::{BoardSensors, BusProtocol, Mechanics, Tracking, TvcBench};
-use crate::config::{BenchConfig, ClockKind, ConfigError};
-use crate::mapping::{MappedProtocol, MappingContext, MappingFile};
-use crate::protocol::{BenchProtocol, ProtocolError, RxCounters};
-use crate::stand::TestStand;
-use crate::standin::{self, StandinReport};
-use crate::vehicle::Vehicle;
-
-/// Hardware-in-the-loop bench simulator for the electro-mechanical actuators of a
-/// rocket engine's thrust vector control, over SocketCAN.
-#[derive(Debug, Parser)]
-#[command(name = "tvc-hil", version, about, long_about = None)]
-pub struct Cli {
-    /// What to do.
-    #[command(subcommand)]
-    pub command: Command,
-}
-
-/// Subcommands.
-#[derive(Debug, Subcommand)]
-pub enum Command {
-    /// Run the bench loop. With no options: the embedded CALLISTO-class default on the
-    /// loopback bus, flown by the built-in flight-computer stand-in, in real time.
-    Run(RunArgs),
-    /// Measure the loop's own wake-up latency with no model work and cyclictest with the same
-    /// period, priority, duration and CPU, in alternating rounds, and set the two side by side.
-    Latency(crate::latency::LatencyArgs),
-    /// Write report.html (self-contained, plots inline) and report.json for a run directory.
-    Report(ReportArgs),
-}
-
-/// Options of `tvc-hil report`.
-#[derive(Debug, Args)]
-pub struct ReportArgs {
-    /// A directory written by `tvc-hil run --out` or `tvc-hil latency --out`.
-    #[arg(value_name = "RUN_DIR")]
-    pub run_dir: PathBuf,
-}
-
-/// Options of `tvc-hil run`.
-#[derive(Debug, Args)]
-pub struct RunArgs {
-    /// TOML configuration (default: the embedded configs/callisto.toml; configs/callisto-flight.toml flies the vehicle).
-    #[arg(long, value_name = "FILE")]
-    pub config: Option<PathBuf>,
-    /// `loopback` (in-process, with the built-in stand-in peer) or a SocketCAN
-    /// interface such as `vcan0` or `can0` (default: the config's bus.interface).
-    #[arg(long, value_name = "IFACE|loopback")]
-    pub bus: Option<String>,
-    /// `realtime` (absolute deadlines) or `stepped` (one period per SYNC frame).
-    #[arg(long, value_enum)]
-    pub clock: Option<ClockKind>,
-    /// Model time to run, s; 0 runs until stopped (Ctrl-C, or no SYNC for the
-    /// sync timeout). Default: the config's loop.duration_s.
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
-    pub duration: Option<f64>,
-    /// Write signals.csv, tx_frames.jsonl, timing.csv and summary.json here.
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-    /// A fault scenario: a TOML file of `[[fault]]` tables (time-tagged or switched over CAN),
-    /// used instead of the config's own `[[fault]]` list.
-    #[arg(long, value_name = "FILE")]
-    pub scenario: Option<PathBuf>,
-    /// Stepped clock: stop after this long without a SYNC frame, s (default: the
-    /// config's loop.sync_timeout_s).
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
-    pub sync_timeout: Option<f64>,
-    /// Realtime clock: SCHED_FIFO priority of the loop thread, 1..99; 0 runs at normal
-    /// priority (default: the config's realtime.priority).
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(0..=99))]
-    pub priority: Option<u8>,
-    /// Realtime clock: pin the loop thread to this CPU (default: the config's realtime.cpu).
-    #[arg(long, value_name = "N")]
-    pub cpu: Option<usize>,
-    /// Realtime clock: `skip`, `halt` or `allow N` (default: the config's loop.overrun_policy).
-    #[arg(long, value_name = "POLICY")]
-    pub overrun: Option<OverrunPolicy>,
-    /// Realtime clock: sleep to this long before each deadline and spin the rest, µs; 0
-    /// sleeps all the way (default: the config's realtime.busy_wait_us).
-    #[arg(long, value_name = "US")]
-    pub busy_wait_us: Option<u64>,
-    /// Show progress on stderr once a second (default: when stderr is a terminal).
-    #[arg(long)]
-    pub progress: bool,
-    /// Realtime clock, with --out: run cyclictest (rt-tests) with the same period and
-    /// duration, write cyclictest.json and the report beside it. With the loop pinned (--cpu)
-    /// at SCHED_FIFO, cyclictest runs during the run on the same CPU one priority above the
-    /// loop (the same window of host noise; the loop cannot delay it); otherwise right after
-    /// the run, on the loop's CPU at its priority.
-    #[arg(long)]
-    pub compare_cyclictest: bool,
-}
-
-/// Why a run could not start or finish.
-#[derive(Debug, Error)]
-pub enum AppError {
-    /// Bad configuration.
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-    /// Bad command-line value.
-    #[error("{0}")]
-    Usage(String),
-    /// Bad DBC.
-    #[error("{path}: {source}")]
-    Dbc {
-        /// File.
-        path: String,
-        /// Why.
-        source: can_protocol::DbcLoadError,
-    },
-    /// The DBC lacks what the bench needs.
-    #[error("{path}: {source}")]
-    Protocol {
-        /// File.
-        path: String,
-        /// Why.
-        source: ProtocolError,
-    },
-    /// The bus could not be opened.
-    #[error(transparent)]
-    Bus(#[from] hil_core::BusError),
-    /// Writing outputs failed.
-    #[error("{0}")]
-    Output(String),
-    /// The report could not be made.
-    #[error(transparent)]
-    Report(#[from] crate::report::ReportError),
-}
-
-/// Run the command line; returns the process exit code.
-pub fn main(cli: Cli) -> Result<ExitCode, AppError> {
-    match cli.command {
-        Command::Run(args) => run(args),
-        Command::Latency(args) => crate::latency::run(args),
-        Command::Report(args) => {
-            let out = write_report(&args.run_dir)?;
-            println!("report: {} and {}", out.html.display(), out.json.display());
-            Ok(ExitCode::SUCCESS)
-        }
-    }
-}
+use crate::cli::RunArgs;
+use crate::error::AppError;
+use crate::summary::{
+    print_summary, us, vehicle_json, write_file, write_json, write_report, write_summary_json, RunOutcome,
+};
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
@@ -166,7 +35,7 @@ extern "C" fn request_stop(_signal: libc::c_int) {
     STOP.store(true, Ordering::Relaxed);
 }
 
-fn install_stop_handler() -> &'static AtomicBool {
+pub(crate) fn install_stop_handler() -> &'static AtomicBool {
     // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
     unsafe {
         libc::signal(libc::SIGINT, request_stop as extern "C" fn(libc::c_int) as libc::sighandler_t);
@@ -176,24 +45,24 @@ fn install_stop_handler() -> &'static AtomicBool {
 }
 
 /// Everything a run needs, resolved from config and arguments.
-struct RunPlan {
-    config: BenchConfig,
-    iface: String,
-    clock: ClockKind,
-    cycles: Option<u64>,
-    sync_timeout: Duration,
-    database: Database,
-    dbc_name: String,
-    config_name: String,
+pub(crate) struct RunPlan {
+    pub(crate) config: BenchConfig,
+    pub(crate) iface: String,
+    pub(crate) clock: ClockKind,
+    pub(crate) cycles: Option<u64>,
+    pub(crate) sync_timeout: Duration,
+    pub(crate) database: Database,
+    pub(crate) dbc_name: String,
+    pub(crate) config_name: String,
     /// The configuration's text, as read (copied into the run directory).
-    config_text: String,
+    pub(crate) config_text: String,
     /// The `--scenario` file's text, when given (copied into the run directory).
-    scenario_text: Option<String>,
-    overrun_policy: OverrunPolicy,
-    rt_request: RtRequest,
+    pub(crate) scenario_text: Option<String>,
+    pub(crate) overrun_policy: OverrunPolicy,
+    pub(crate) rt_request: RtRequest,
 }
 
-fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
+pub(crate) fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
     if args.compare_cyclictest && args.out.is_none() {
         return Err(AppError::Usage("--compare-cyclictest needs --out DIR (it writes cyclictest.json there)".into()));
     }
@@ -202,14 +71,14 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
             let config = BenchConfig::from_file(path)?;
             (config, std::fs::read_to_string(path).unwrap_or_default())
         }
-        None => (BenchConfig::embedded()?, crate::config::DEFAULT_CONFIG_TOML.to_string()),
+        None => (BenchConfig::embedded()?, bench::config::DEFAULT_CONFIG_TOML.to_string()),
     };
     let scenario_text = match &args.scenario {
         Some(path) => {
             let file = path.display().to_string();
             let text = std::fs::read_to_string(path)
                 .map_err(|e| ConfigError::Read { file: file.clone(), reason: e.to_string() })?;
-            config.fault = crate::config::scenario_from_toml(&text, &file)?;
+            config.fault = bench::config::scenario_from_toml(&text, &file)?;
             config.validate().map_err(|e| ConfigError::Key { file, key: e.field, reason: e.reason })?;
             Some(text)
         }
@@ -282,13 +151,13 @@ fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
         config_name: args
             .config
             .as_ref()
-            .map_or(crate::config::DEFAULT_CONFIG_NAME.to_string(), |p| p.display().to_string()),
+            .map_or(bench::config::DEFAULT_CONFIG_NAME.to_string(), |p| p.display().to_string()),
         config,
     })
 }
 
 /// The bus protocol: the reference protocol's names in the DBC, or the configured mapping.
-fn build_protocol(plan: &RunPlan) -> Result<BusProtocol, AppError> {
+pub(crate) fn build_protocol(plan: &RunPlan) -> Result<BusProtocol, AppError> {
     let c = &plan.config;
     let Some(path) = &c.bus.mapping else {
         let protocol = BenchProtocol::new(plan.database.clone(), c.loop_.period_s, c.bus.max_counter_jump)
@@ -310,15 +179,15 @@ fn build_protocol(plan: &RunPlan) -> Result<BusProtocol, AppError> {
     Ok(MappedProtocol::new(plan.database.clone(), &mapping, ctx)?.into())
 }
 
-fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
+pub(crate) fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
     let c = &plan.config;
     let protocol = build_protocol(plan)?;
     let config_error = |e: ema_models::ParamError| {
         AppError::Config(ConfigError::Key { file: plan.config_name.clone(), key: e.field, reason: e.reason })
     };
     let stand = match &c.vehicle {
-        None => Mechanics::Stand(TestStand::new(&c.stand, &c.actuator).map_err(config_error)?),
-        Some(v) => Mechanics::Vehicle(Box::new(Vehicle::new(v, &c.stand, &c.actuator).map_err(config_error)?)),
+        None => Mechanics::Stand(TestStand::new(&c.stand, &c.actuator_params()).map_err(config_error)?),
+        Some(v) => Mechanics::Vehicle(Box::new(Vehicle::new(v, &c.stand, &c.actuator_params()).map_err(config_error)?)),
     };
     let step_s = c.loop_.period_s / f64::from(c.loop_.substeps);
     let (max_step_s, limited_by) = stand.max_step_s();
@@ -365,17 +234,17 @@ fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
     if !c.fault.is_empty() {
         let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
         let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level, a.motor.level)).collect();
-        if let Some((i, why)) = crate::faults::FaultSet::check_models(&c.fault, &names, &levels) {
+        if let Some((i, why)) = bench::faults::FaultSet::check_models(&c.fault, &names, &levels) {
             return Err(config_error(ema_models::ParamError::new(format!("fault[{i}].kind"), why)));
         }
         let faults =
-            crate::faults::FaultSet::new(&c.fault, &names, &plan.database, c.loop_.period_s).map_err(config_error)?;
+            bench::faults::FaultSet::new(&c.fault, &names, &plan.database, c.loop_.period_s).map_err(config_error)?;
         bench.set_faults(faults);
     }
     Ok(bench)
 }
 
-fn run(args: RunArgs) -> Result<ExitCode, AppError> {
+pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
     let plan = plan(&args)?;
     let mut bench = build_bench(&plan)?;
     bench.send_loop_status(plan.clock == ClockKind::Realtime);
@@ -425,7 +294,7 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
                 params.command_line()
             );
             Some(std::thread::spawn(move || {
-                let mut result = crate::cyclictest::run(&params);
+                let mut result = report::cyclictest::run(&params);
                 result.when = Some("during".into());
                 result
             }))
@@ -515,27 +384,31 @@ fn run(args: RunArgs) -> Result<ExitCode, AppError> {
 }
 
 /// cyclictest with the run's period, priority and (model) duration on `cpu`.
-fn cyclictest_params(plan: &RunPlan, cycles: u64, cpu: Option<usize>) -> crate::cyclictest::CyclictestParams {
+pub(crate) fn cyclictest_params(
+    plan: &RunPlan,
+    cycles: u64,
+    cpu: Option<usize>,
+) -> report::cyclictest::CyclictestParams {
     let period_us = (plan.config.loop_.period_s * 1e6).round() as u64;
     let duration_s = ((cycles as f64 * plan.config.loop_.period_s).round() as u64).max(1);
-    crate::cyclictest::CyclictestParams::new(period_us, plan.rt_request.priority, duration_s, cpu)
+    report::cyclictest::CyclictestParams::new(period_us, plan.rt_request.priority, duration_s, cpu)
 }
 
 /// The operating system's floor for this run: cyclictest's run beside it (`during`), or else
 /// cyclictest with the run's period, priority, CPU and duration right after it; then the
 /// report that sets them side by side.
-fn compare_with_cyclictest(
+pub(crate) fn compare_with_cyclictest(
     dir: &Path,
     plan: &RunPlan,
     outcome: &RunOutcome,
-    during: Option<crate::cyclictest::CyclictestResult>,
+    during: Option<report::cyclictest::CyclictestResult>,
 ) -> Result<(), AppError> {
     let result = match during {
         Some(result) => result,
         None => {
             let params = cyclictest_params(plan, outcome.report.cycles, plan.rt_request.cpu);
             println!("cyclictest: {} (after the run) ...", params.command_line());
-            let mut result = crate::cyclictest::run(&params);
+            let mut result = report::cyclictest::run(&params);
             result.when = Some("after".into());
             result
         }
@@ -551,61 +424,37 @@ fn compare_with_cyclictest(
         ),
         None => println!("cyclictest: not available: {}", result.error.as_deref().unwrap_or("unknown reason")),
     }
-    crate::cyclictest::write_json(dir, &result).map_err(|e| AppError::Output(e.to_string()))?;
+    report::cyclictest::write_json(dir, &result).map_err(|e| AppError::Output(e.to_string()))?;
     let report = write_report(dir)?;
     println!("report: {}", report.html.display());
     Ok(())
 }
 
-fn write_file(path: &Path, text: &str) -> Result<(), AppError> {
-    std::fs::write(path, text).map_err(|e| AppError::Output(format!("cannot write {}: {e}", path.display())))
-}
-
-/// Write a value as pretty JSON.
-pub(crate) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), AppError> {
-    let text = serde_json::to_string_pretty(value).map_err(|e| AppError::Output(e.to_string()))?;
-    write_file(path, &(text + "\n"))
-}
-
-/// Make a run directory's report.
-pub(crate) fn write_report(dir: &Path) -> Result<crate::report::ReportOutput, AppError> {
-    Ok(crate::report::write_report(dir)?)
-}
-
-/// The `timing` record of `summary.json`.
-pub(crate) fn timing_json(r: &RunReport) -> Result<serde_json::Value, AppError> {
-    let mut timing = serde_json::to_value(r.timing).map_err(|e| AppError::Output(e.to_string()))?;
-    timing["overrun_policy"] = json!(r.overrun_policy);
-    timing["last_overrun_cause"] = json!(r.last_overrun_cause);
-    timing["inter_arrival_ns"] = r.inter_arrival_ns.iter().map(|(name, p)| (name.clone(), json!(p))).collect();
-    Ok(timing)
-}
-
-fn is_terminal(fd: libc::c_int) -> bool {
+pub(crate) fn is_terminal(fd: libc::c_int) -> bool {
     // SAFETY: isatty only inspects the descriptor.
     unsafe { libc::isatty(fd) == 1 }
 }
 
 /// What the loop thread hands back.
-struct Execution {
-    report: RunReport,
-    rt: RtStatus,
+pub(crate) struct Execution {
+    pub(crate) report: RunReport,
+    pub(crate) rt: RtStatus,
 }
 
 /// Stack of the loop thread: room for the prefaulted part and the models.
-const LOOP_STACK_BYTES: usize = 8 << 20;
+pub(crate) const LOOP_STACK_BYTES: usize = 8 << 20;
 
 /// Run the loop on its own thread (real-time setup applies to it alone) while this thread
 /// shows progress; the log producer is dropped at the end so the writer can finish.
 /// Take and drop every frame sent to `bus` until `done`.
-fn drain(mut bus: LoopbackBus, done: &AtomicBool) {
+pub(crate) fn drain(mut bus: LoopbackBus, done: &AtomicBool) {
     while !done.load(Ordering::Relaxed) {
         while let Ok(Some(_)) = bus.try_recv() {}
         std::thread::sleep(Duration::from_millis(1));
     }
 }
 
-fn execute<B: Bus + Send>(
+pub(crate) fn execute<B: Bus + Send>(
     bus: B,
     clock: ClockMode,
     log: Option<hil_core::log::LogProducer>,
@@ -639,7 +488,7 @@ fn execute<B: Bus + Send>(
                 println!(
                     "tvc-hil ready bus={} clock={} period_s={} scheduling={} {}",
                     plan.iface,
-                    clock_name(plan.clock),
+                    plan.clock.name(),
                     c.loop_.period_s,
                     rt.obtained.policy,
                     rt.obtained.priority
@@ -658,7 +507,7 @@ fn execute<B: Bus + Send>(
 }
 
 /// Once a second on stderr: cycles done, model time, and the speed against real time.
-fn report_progress<T>(handle: &std::thread::ScopedJoinHandle<'_, T>, progress: &AtomicU64, plan: &RunPlan) {
+pub(crate) fn report_progress<T>(handle: &std::thread::ScopedJoinHandle<'_, T>, progress: &AtomicU64, plan: &RunPlan) {
     let start = Instant::now();
     let period_s = plan.config.loop_.period_s;
     let mut next = Duration::from_secs(1);
@@ -676,222 +525,4 @@ fn report_progress<T>(handle: &std::thread::ScopedJoinHandle<'_, T>, progress: &
             model_s / start.elapsed().as_secs_f64()
         );
     }
-}
-
-fn clock_name(clock: ClockKind) -> &'static str {
-    match clock {
-        ClockKind::Realtime => "realtime",
-        ClockKind::Stepped => "stepped",
-    }
-}
-
-fn us(ns: f64) -> String {
-    format!("{:.1}", ns / 1000.0)
-}
-
-/// Everything a finished run reports, for the terminal summary and `summary.json`.
-struct RunOutcome {
-    report: RunReport,
-    rt: RtStatus,
-    tracking: Tracking,
-    rx: RxCounters,
-    tx_clamped: u64,
-    standin: Option<StandinReport>,
-    /// The vehicle's state at the end of the run, when there is a vehicle.
-    vehicle: Option<serde_json::Value>,
-    /// What the command watchdog did, when configured.
-    watchdog: Option<crate::bench::WatchdogReport>,
-    /// What each fault of the scenario did, when there is one.
-    faults: Option<Vec<crate::faults::FaultReport>>,
-}
-
-/// The vehicle at the end of a run: mass properties and the navigation truth.
-fn vehicle_json(v: &Vehicle) -> serde_json::Value {
-    let p = v.mass_properties();
-    let o = v.outputs();
-    let i = p.inertia_com_s;
-    json!({
-        "mode": v.mode(),
-        "time_s": v.time_s(),
-        "mass_kg": p.mass_kg,
-        "com_structure_m": [p.com_s_m[0], p.com_s_m[1], p.com_s_m[2]],
-        "inertia_com_structure_kg_m2": [[i[(0, 0)], i[(0, 1)], i[(0, 2)]], [i[(1, 0)], i[(1, 1)], i[(1, 2)]], [i[(2, 0)], i[(2, 1)], i[(2, 2)]]],
-        "propellant_kg": o.propellant_kg,
-        "thrust_n": o.thrust_n,
-        "position_world_m": o.position_w_m,
-        "velocity_world_m_s": o.velocity_w_m_s,
-        "attitude_wb": o.attitude_wb,
-        "rate_body_rad_s": o.rate_b_rad_s,
-        "stand_force_body_n": o.stand_force_b_n,
-        "stand_moment_body_n_m": o.stand_moment_b_n_m,
-    })
-}
-
-fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
-    let RunOutcome { report: r, rt, tracking: t, rx, tx_clamped, standin, vehicle: _, watchdog, faults } = outcome;
-    let period = plan.config.loop_.period_s;
-    println!(
-        "run: {} cycles ({:.3} s model time) on {}, {} clock, period {} ms, {} substeps; stopped: {:?}",
-        r.cycles,
-        r.cycles as f64 * period,
-        plan.iface,
-        clock_name(plan.clock),
-        period * 1e3,
-        plan.config.loop_.substeps,
-        r.stop_reason
-    );
-    println!(
-        "rx: {} frames, {} commands accepted, {} bad CRC, {} bad counter, {} unknown id, {} bad DLC, {} SYNC ({} gaps), {} discarded, {} errors",
-        rx.frames, rx.cmd_accepted, rx.bad_crc, rx.bad_counter, rx.unknown_id, rx.bad_dlc, rx.sync, rx.sync_gaps, r.bus.rx_discarded, r.bus.rx_errors
-    );
-    if r.bus.rx_kernel_drops > 0 {
-        println!("rx: {} frames dropped by the kernel (the socket's receive queue was full)", r.bus.rx_kernel_drops);
-    }
-    let c = r.bus.controller;
-    if c.error_frames > 0 || r.bus.bus_reopened > 0 {
-        println!(
-            "bus: {} controller error frames, {} bus-off, {} restarts, {} reopened (interface re-created)",
-            c.error_frames, c.bus_off, c.restarted, r.bus.bus_reopened
-        );
-    }
-    println!(
-        "tx: {} frames, {} queue full, {} errors, {} over the per-cycle queue, {} values clamped to the DBC range",
-        r.bus.tx_frames, r.bus.tx_queue_full, r.bus.tx_errors, r.bus.tx_overflow, tx_clamped
-    );
-    println!(
-        "tracking: pitch error rms {:.4} deg, max {:.4} deg; yaw error rms {:.4} deg, max {:.4} deg",
-        t.pitch_rms_deg, t.pitch_max_deg, t.yaw_rms_deg, t.yaw_max_deg
-    );
-    // min/avg/p99/max in µs, the shape of every timing line.
-    let figures = |p: &hil_core::Percentiles| {
-        format!("{}/{}/{}/{}", us(p.min as f64), us(p.avg), us(p.p99 as f64), us(p.max as f64))
-    };
-    if r.timing.wake_latency_ns.count > 0 {
-        println!("timing: wake-up latency min/avg/p99/max = {} us", figures(&r.timing.wake_latency_ns));
-    }
-    println!(
-        "timing: compute min/avg/p99/max = {} us; overruns {} ({} deadlines skipped, policy {})",
-        figures(&r.timing.compute_ns),
-        r.timing.overruns,
-        r.timing.skipped_cycles,
-        r.overrun_policy
-    );
-    let l = &r.timing.rx_to_tx_ns;
-    if l.count > 0 {
-        println!("timing: rx-to-tx latency min/avg/p99/max = {} us over {} commands", figures(l), l.count);
-    }
-    if plan.clock == ClockKind::Realtime {
-        let o = &rt.obtained;
-        println!(
-            "rt: {} priority {}, cpu {}, memory {}{}",
-            o.policy,
-            o.priority,
-            o.cpu.map_or("not pinned".to_string(), |c| c.to_string()),
-            if o.memory_locked { "locked" } else { "not locked" },
-            if rt.warnings.is_empty() { String::new() } else { format!(" ({} warnings)", rt.warnings.len()) }
-        );
-    }
-    if let Some(s) = standin {
-        println!(
-            "stand-in: {} commands sent, {} frames received, {} E2E errors",
-            s.commands_sent, s.frames_received, s.e2e_errors
-        );
-    }
-    if r.log_dropped > 0 {
-        println!("log: {} records dropped (writer too slow)", r.log_dropped);
-    }
-    if let Some(w) = watchdog {
-        println!(
-            "watchdog: {} trips, {} recoveries ({:?} after {} cycles without a valid command){}",
-            w.trips,
-            w.recoveries,
-            w.safe_action,
-            w.timeout_cycles,
-            if w.tripped { "; tripped at the end" } else { "" }
-        );
-    }
-    for f in faults.iter().flatten() {
-        println!(
-            "fault {} ({:?}{}): {} activations, {} cycles active{}",
-            f.name,
-            f.kind,
-            f.target.as_deref().map_or(String::new(), |t| format!(" on {t}")),
-            f.activations,
-            f.active_cycles,
-            if f.frames_affected > 0 { format!(", {} frames affected", f.frames_affected) } else { String::new() }
-                + &if f.frames_lost > 0 {
-                    format!(", {} lost (delay line full)", f.frames_lost)
-                } else {
-                    String::new()
-                }
-        );
-    }
-    if let Some(v) = outcome.vehicle.as_ref() {
-        let f = |key: &str, i: usize| v[key][i].as_f64().unwrap_or(f64::NAN);
-        println!(
-            "vehicle ({}): mass {:.1} kg, propellant {:.1} kg; position [{:.2}, {:.2}, {:.2}] m, velocity [{:.2}, {:.2}, {:.2}] m/s (world)",
-            v["mode"].as_str().unwrap_or("?"),
-            v["mass_kg"].as_f64().unwrap_or(f64::NAN),
-            v["propellant_kg"].as_f64().unwrap_or(f64::NAN),
-            f("position_world_m", 0),
-            f("position_world_m", 1),
-            f("position_world_m", 2),
-            f("velocity_world_m_s", 0),
-            f("velocity_world_m_s", 1),
-            f("velocity_world_m_s", 2),
-        );
-    }
-}
-
-fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Result<(), AppError> {
-    let RunOutcome { report: r, rt, tracking: t, rx, tx_clamped, standin, vehicle, watchdog, faults } = outcome;
-    let timing = timing_json(r)?;
-    let summary = json!({
-        "cycles": r.cycles,
-        "clock": clock_name(plan.clock),
-        "bus": plan.iface,
-        "period_s": plan.config.loop_.period_s,
-        "substeps": plan.config.loop_.substeps,
-        "stop_reason": r.stop_reason,
-        "protocol": {
-            "dbc": plan.dbc_name,
-            "mapping": plan.config.bus.mapping.as_ref().map(|p| p.display().to_string()),
-        },
-        "rx": {
-            "frames": rx.frames,
-            "cmd_accepted": rx.cmd_accepted,
-            "bad_crc": rx.bad_crc,
-            "bad_counter": rx.bad_counter,
-            "unknown_id": rx.unknown_id,
-            "bad_dlc": rx.bad_dlc,
-            "sync": rx.sync,
-            "sync_gaps": rx.sync_gaps,
-            "fault_cmds": rx.fault_cmds,
-            "demand_accepted": rx.demand_accepted,
-            "discarded": r.bus.rx_discarded,
-            "kernel_drops": r.bus.rx_kernel_drops,
-            "error_frames": r.bus.controller.error_frames,
-            "bus_off": r.bus.controller.bus_off,
-            "bus_restarts": r.bus.controller.restarted,
-            "bus_reopened": r.bus.bus_reopened,
-            "errors": r.bus.rx_errors,
-        },
-        "tx": {
-            "frames": r.bus.tx_frames,
-            "errors": r.bus.tx_errors,
-            "queue_full": r.bus.tx_queue_full,
-            "overflow": r.bus.tx_overflow,
-            "clamped_values": tx_clamped,
-        },
-        "timing": timing,
-        "rt": rt,
-        "machine": crate::machine::MachineFacts::read(),
-        "log": { "dropped": r.log_dropped },
-        "tracking": t,
-        "standin": standin,
-        "vehicle": vehicle,
-        "watchdog": watchdog,
-        "faults": faults,
-    });
-    write_json(&dir.join("summary.json"), &summary)
 }

@@ -18,9 +18,9 @@ use hil_core::{BenchSystem, ClockMode, FrameKind, LoopStatus, LoopbackBus, RunLi
 use hil_core::{RunReport, TxQueue};
 use serde_json::json;
 
-use crate::app::AppError;
-use crate::cyclictest::{self, CyclictestOutput, CyclictestParams, CyclictestResult};
-use crate::machine::MachineFacts;
+use crate::error::AppError;
+use report::cyclictest::{self, CyclictestOutput, CyclictestParams, CyclictestResult};
+use report::machine::MachineFacts;
 
 /// Options of `tvc-hil latency`.
 #[derive(Debug, Args)]
@@ -149,17 +149,17 @@ pub fn run(args: LatencyArgs) -> Result<ExitCode, AppError> {
             "rounds": rounds,
             "substeps": 0,
             "stop_reason": report.stop_reason,
-            "timing": crate::app::timing_json(&report)?,
+            "timing": crate::summary::timing_json(&report)?,
             "rt": rt,
             "machine": machine,
             "log": { "dropped": report.log_dropped },
         });
-        crate::app::write_json(&dir.join("summary.json"), &summary)?;
-        crate::app::write_json(&dir.join("histograms.json"), &report.histograms)?;
+        crate::summary::write_json(&dir.join("summary.json"), &summary)?;
+        crate::summary::write_json(&dir.join("histograms.json"), &report.histograms)?;
         if let Some(c) = &cyclictest {
             cyclictest::write_json(dir, c).map_err(|e| AppError::Output(e.to_string()))?;
         }
-        crate::app::write_report(dir)?;
+        crate::summary::write_report(dir)?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use hdrhistogram::Histogram;
+use report::{write_report, MAX_POINTS_PER_SERIES};
 use serde_json::{json, Value};
-use vehicle_loop::report::{write_report, MAX_POINTS_PER_SERIES};
 
 /// A fresh directory under the system's temp dir, removed on drop.
 struct TempDir(PathBuf);

@@ -8,6 +8,11 @@
 //! against them. Values are HDR bucket values (3 significant digits, each bucket's highest
 //! equivalent value), so min and avg may differ from `summary.json` by up to 0.1%.
 
+#![deny(missing_docs, missing_debug_implementations)]
+
+pub mod cyclictest;
+pub mod machine;
+
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::{BufRead, BufReader};

@@ -10,6 +10,7 @@ use ema_models::{ControllerParams, EmaParams, MotorParams, ParamError, PdeParams
 use hil_core::OverrunPolicy;
 use serde::Deserialize;
 use thiserror::Error;
+use vehicle_loop::params::{non_negative, positive, ActuatorParams, StandParams, VehicleParams};
 
 /// The configuration shipped in the repository and embedded in the binary.
 pub const DEFAULT_CONFIG_TOML: &str = include_str!("../../configs/callisto.toml");
@@ -40,13 +41,34 @@ pub enum ConfigError {
 }
 
 /// Which clock paces the loop.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
 pub enum ClockKind {
     /// Absolute deadlines on the monotonic clock.
     Realtime,
     /// One period per SYNC frame.
     Stepped,
+}
+
+impl ClockKind {
+    /// Every clock, by the name the configuration and the command line use.
+    pub const NAMES: [(&'static str, ClockKind); 2] =
+        [("realtime", ClockKind::Realtime), ("stepped", ClockKind::Stepped)];
+
+    /// The clock's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ClockKind::Realtime => "realtime",
+            ClockKind::Stepped => "stepped",
+        }
+    }
+}
+
+impl std::str::FromStr for ClockKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::NAMES.iter().find(|(name, _)| *name == s).map(|(_, c)| *c).ok_or_else(|| format!("unknown clock `{s}`"))
+    }
 }
 
 /// `[loop]`: timing of the fixed-step loop.
@@ -158,46 +180,6 @@ pub struct BoardSensorsConfig {
     pub load: Option<SensorParams>,
 }
 
-/// `[stand.nozzle]`: the gimballed engine's moving part.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct NozzleConfig {
-    /// Mass, kg.
-    pub mass_kg: f64,
-    /// Centre of mass aft of the gimbal point along the engine axis, m.
-    pub com_offset_m: f64,
-    /// Principal moments of inertia about the gimbal point (axial, pitch, yaw), kg·m².
-    pub inertia_about_gimbal_kg_m2: [f64; 3],
-}
-
-/// `[stand]`: the engine on its test stand.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct StandConfig {
-    /// Gravity in stand axes (x along the engine axis, aft), m/s².
-    pub gravity_m_s2: [f64; 3],
-    /// Gimbal range: commands are clamped to ±this, deg.
-    pub gimbal_limit_deg: f64,
-    /// The nozzle.
-    pub nozzle: NozzleConfig,
-    /// The gimbal's hard stops.
-    pub hard_stop: HardStopConfig,
-}
-
-/// `[stand.hard_stop]`: the engine bay's mechanical stops on each gimbal axis, one-sided
-/// spring-dampers that push back beyond the stop angle and never pull (like Modelica's
-/// ElastoGap).
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct HardStopConfig {
-    /// Stop angle on each side of each axis, deg.
-    pub angle_deg: f64,
-    /// Contact stiffness, N·m/rad.
-    pub stiffness_n_m_per_rad: f64,
-    /// Contact damping, N·m·s/rad.
-    pub damping_n_m_s_per_rad: f64,
-}
-
 /// Where the real hardware meets the simulation, per actuator.
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -253,6 +235,15 @@ impl ActuatorConfig {
         (m.level >= 2).then(|| 1.5 * f64::from(m.pole_pairs.unwrap_or(1)) * m.flux_linkage_wb.unwrap_or(0.0))
     }
 
+    /// What the mechanics needs of this actuator: attach points and component models.
+    pub fn physics(&self) -> ActuatorParams {
+        ActuatorParams {
+            structure_attach_m: self.structure_attach_m,
+            nozzle_attach_m: self.nozzle_attach_m,
+            ema: self.ema_params(),
+        }
+    }
+
     /// The component parameters as one record.
     pub fn ema_params(&self) -> EmaParams {
         EmaParams {
@@ -288,189 +279,6 @@ pub struct WatchdogConfig {
     pub safe_action: SafeAction,
 }
 
-/// `[vehicle] mode`: what holds the vehicle.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum VehicleMode {
-    /// Clamped to a test stand at its initial attitude: the stand's reaction is reported.
-    Stand,
-    /// Free 6-DOF flight.
-    Flight,
-}
-
-/// `[vehicle.dry]`: the vehicle without propellant and without the gimballed engine.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct DryConfig {
-    /// Mass, kg.
-    pub mass_kg: f64,
-    /// Centre of mass, structure axes (origin at the gimbal, x aft), m.
-    pub com_m: [f64; 3],
-    /// Principal inertias about the centre of mass along the structure axes, kg·m².
-    pub inertia_kg_m2: [f64; 3],
-}
-
-/// `[vehicle.propulsion]`: thrust and mass flow.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct PropulsionConfig {
-    /// Thrust profile `[t_s, thrust_n]`, linear between points, held after the last.
-    pub thrust_n: Vec<[f64; 2]>,
-    /// Specific impulse, s: mass flow = thrust / (isp_s · g0). 0: no depletion.
-    pub isp_s: f64,
-    /// Nozzle exit aft of the gimbal along the engine axis, m (where jet damping acts).
-    pub nozzle_exit_m: f64,
-    /// Share of the mass flow drawn from each `[[vehicle.tank]]`, in order; sums to 1.
-    #[serde(default)]
-    pub tank_flow_share: Vec<f64>,
-}
-
-/// `[vehicle.slosh_suppression]`: the paper's switch for near-zero non-gravitational
-/// acceleration, where the pendulum analogy is not valid: a critically damped spring at
-/// each hinge brings the pendulum back to neutral.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct SuppressionConfig {
-    /// Whether the switch acts.
-    pub enabled: bool,
-    /// Below this non-gravitational acceleration the slosh is suppressed, m/s².
-    pub acceleration_threshold_m_s2: f64,
-    /// A pendulum at rest at any angle is back within 1% of it after this long, s.
-    pub settle_time_s: f64,
-}
-
-impl Default for SuppressionConfig {
-    fn default() -> Self {
-        SuppressionConfig { enabled: true, acceleration_threshold_m_s2: 0.5, settle_time_s: 1.0 }
-    }
-}
-
-impl SuppressionConfig {
-    /// Natural frequency of the critically damped return: θ(t) = θ0·(1 + ωt)·e^(−ωt) falls
-    /// to 1% at ωt = 6.64; designed for 0.8 × the settle time to leave room for the
-    /// vehicle's coupling (which raises the damping ratio a little above 1).
-    pub fn omega_rad_s(&self) -> f64 {
-        6.64 / (0.8 * self.settle_time_s)
-    }
-}
-
-/// `[vehicle]`: the vehicle multibody model (replaces the rigid stand when present).
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct VehicleConfig {
-    /// `stand` (clamped) or `flight` (free).
-    pub mode: VehicleMode,
-    /// Gravity magnitude along world −x, m/s².
-    #[serde(default = "standard_gravity")]
-    pub gravity_m_s2: f64,
-    /// Initial attitude, body to world, as roll, pitch, yaw (z-y-x), deg.
-    #[serde(default)]
-    pub initial_attitude_deg: [f64; 3],
-    /// Initial body rate, body axes, deg/s (flight).
-    #[serde(default)]
-    pub initial_rate_deg_s: [f64; 3],
-    /// Initial position of the gimbal point, world axes, m.
-    #[serde(default)]
-    pub initial_position_m: [f64; 3],
-    /// Initial velocity of the gimbal point, world axes, m/s (flight).
-    #[serde(default)]
-    pub initial_velocity_m_s: [f64; 3],
-    /// IMU position, structure axes, m.
-    pub imu_position_m: [f64; 3],
-    /// The dry vehicle.
-    pub dry: DryConfig,
-    /// Thrust and mass flow.
-    pub propulsion: PropulsionConfig,
-    /// Propellant tanks (at most three).
-    #[serde(default)]
-    pub tank: Vec<crate::slosh::TankConfig>,
-    /// Slosh suppression at near-zero acceleration.
-    #[serde(default)]
-    pub slosh_suppression: SuppressionConfig,
-    /// Aerodynamic coefficient tables; absent: no aerodynamics.
-    #[serde(default)]
-    pub aero: Option<crate::aero::AeroConfig>,
-}
-
-fn standard_gravity() -> f64 {
-    9.80665
-}
-
-impl VehicleConfig {
-    /// Range and consistency checks.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        positive("vehicle.dry.mass_kg", self.dry.mass_kg)?;
-        for (i, v) in self.dry.inertia_kg_m2.iter().enumerate() {
-            positive(&format!("vehicle.dry.inertia_kg_m2[{i}]"), *v)?;
-        }
-        let finite3 = |key: &str, v: &[f64; 3]| {
-            if v.iter().all(|x| x.is_finite()) {
-                Ok(())
-            } else {
-                Err(ParamError::new(key, "must be finite"))
-            }
-        };
-        finite3("vehicle.dry.com_m", &self.dry.com_m)?;
-        finite3("vehicle.imu_position_m", &self.imu_position_m)?;
-        finite3("vehicle.initial_attitude_deg", &self.initial_attitude_deg)?;
-        finite3("vehicle.initial_rate_deg_s", &self.initial_rate_deg_s)?;
-        finite3("vehicle.initial_position_m", &self.initial_position_m)?;
-        finite3("vehicle.initial_velocity_m_s", &self.initial_velocity_m_s)?;
-        non_negative("vehicle.gravity_m_s2", self.gravity_m_s2)?;
-        let p = &self.propulsion;
-        non_negative("vehicle.propulsion.isp_s", p.isp_s)?;
-        non_negative("vehicle.propulsion.nozzle_exit_m", p.nozzle_exit_m)?;
-        if p.thrust_n.is_empty() {
-            return Err(ParamError::new("vehicle.propulsion.thrust_n", "needs at least one [t_s, thrust_n] point"));
-        }
-        for (i, point) in p.thrust_n.iter().enumerate() {
-            if !(point[0].is_finite() && point[1].is_finite() && point[1] >= 0.0) {
-                return Err(ParamError::new(
-                    format!("vehicle.propulsion.thrust_n[{i}]"),
-                    "must be [t_s, thrust_n] with finite t and thrust >= 0",
-                ));
-            }
-            if i > 0 && point[0] <= p.thrust_n[i - 1][0] {
-                return Err(ParamError::new(
-                    format!("vehicle.propulsion.thrust_n[{i}]"),
-                    "times must increase strictly",
-                ));
-            }
-        }
-        if self.tank.len() > crate::vehicle::MAX_TANKS {
-            return Err(ParamError::new(
-                "vehicle.tank",
-                format!("at most {} tanks, found {}", crate::vehicle::MAX_TANKS, self.tank.len()),
-            ));
-        }
-        if p.tank_flow_share.len() != self.tank.len() {
-            return Err(ParamError::new(
-                "vehicle.propulsion.tank_flow_share",
-                format!("needs one share per tank ({} tanks, {} shares)", self.tank.len(), p.tank_flow_share.len()),
-            ));
-        }
-        for (i, share) in p.tank_flow_share.iter().enumerate() {
-            if !(share.is_finite() && (0.0..=1.0).contains(share)) {
-                return Err(ParamError::new(format!("vehicle.propulsion.tank_flow_share[{i}]"), "must be in 0..=1"));
-            }
-        }
-        let total: f64 = p.tank_flow_share.iter().sum();
-        if !self.tank.is_empty() && (total - 1.0).abs() > 1e-9 {
-            return Err(ParamError::new("vehicle.propulsion.tank_flow_share", format!("must sum to 1, got {total}")));
-        }
-        for t in &self.tank {
-            crate::slosh::SloshTable::from_config(t)?;
-        }
-        if let Some(a) = &self.aero {
-            crate::aero::Aero::new(a)?;
-        }
-        let s = &self.slosh_suppression;
-        non_negative("vehicle.slosh_suppression.acceleration_threshold_m_s2", s.acceleration_threshold_m_s2)?;
-        positive("vehicle.slosh_suppression.settle_time_s", s.settle_time_s)?;
-        Ok(())
-    }
-}
-
 /// `[standin]`: the built-in flight-computer stand-in used on the loopback bus.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -489,7 +297,7 @@ pub struct BenchConfig {
     /// Bus.
     pub bus: BusConfig,
     /// Test stand.
-    pub stand: StandConfig,
+    pub stand: StandParams,
     /// Actuators (exactly two).
     pub actuator: Vec<ActuatorConfig>,
     /// Flight-computer stand-in for the loopback bus.
@@ -502,7 +310,7 @@ pub struct BenchConfig {
     pub log: LogConfig,
     /// The vehicle multibody model; absent: the engine on a rigid test stand.
     #[serde(default)]
-    pub vehicle: Option<VehicleConfig>,
+    pub vehicle: Option<VehicleParams>,
     /// The command watchdog; absent: commands are held forever.
     #[serde(default)]
     pub watchdog: Option<WatchdogConfig>,
@@ -545,6 +353,11 @@ impl BenchConfig {
     /// The embedded default.
     pub fn embedded() -> Result<Self, ConfigError> {
         Self::from_toml(DEFAULT_CONFIG_TOML, DEFAULT_CONFIG_NAME)
+    }
+
+    /// The actuators as the mechanics takes them.
+    pub fn actuator_params(&self) -> Vec<ActuatorParams> {
+        self.actuator.iter().map(ActuatorConfig::physics).collect()
     }
 
     /// Read and check a file.
@@ -608,31 +421,7 @@ impl BenchConfig {
         if self.bus.max_counter_jump == 0 {
             return Err(ParamError::new("bus.max_counter_jump", "must be at least 1"));
         }
-        let s = &self.stand;
-        if s.gravity_m_s2.iter().any(|g| !g.is_finite()) {
-            return Err(ParamError::new("stand.gravity_m_s2", "must be finite"));
-        }
-        positive("stand.gimbal_limit_deg", s.gimbal_limit_deg)?;
-        if s.gimbal_limit_deg >= 30.0 {
-            return Err(ParamError::new(
-                "stand.gimbal_limit_deg",
-                "must be below 30 deg (the Cardan model's range of validity here)",
-            ));
-        }
-        positive("stand.hard_stop.angle_deg", s.hard_stop.angle_deg)?;
-        if s.hard_stop.angle_deg < s.gimbal_limit_deg {
-            return Err(ParamError::new(
-                "stand.hard_stop.angle_deg",
-                "must not be inside the commanded gimbal range (stand.gimbal_limit_deg)",
-            ));
-        }
-        positive("stand.hard_stop.stiffness_n_m_per_rad", s.hard_stop.stiffness_n_m_per_rad)?;
-        non_negative("stand.hard_stop.damping_n_m_s_per_rad", s.hard_stop.damping_n_m_s_per_rad)?;
-        positive("stand.nozzle.mass_kg", s.nozzle.mass_kg)?;
-        non_negative("stand.nozzle.com_offset_m", s.nozzle.com_offset_m)?;
-        for (i, inertia) in s.nozzle.inertia_about_gimbal_kg_m2.iter().enumerate() {
-            positive(&format!("stand.nozzle.inertia_about_gimbal_kg_m2[{i}]"), *inertia)?;
-        }
+        self.stand.validate()?;
         if self.actuator.len() != 2 {
             return Err(ParamError::new(
                 "actuator",
@@ -686,22 +475,6 @@ impl BenchConfig {
             }
         }
         Ok(())
-    }
-}
-
-fn positive(field: &str, v: f64) -> Result<(), ParamError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(ParamError::new(field, format!("must be a positive finite number, got {v}")))
-    }
-}
-
-fn non_negative(field: &str, v: f64) -> Result<(), ParamError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(ParamError::new(field, format!("must be a finite number >= 0, got {v}")))
     }
 }
 

@@ -7,10 +7,10 @@
 use std::hint::black_box;
 use std::time::Instant;
 
+use bench::mapping::{MappedProtocol, MappingContext, MappingFile, SimSignals};
+use bench::protocol::{BenchProtocol, EmaStatus};
 use can_protocol::{Database, E2eSender, Frame, TVC_BENCH_DBC};
 use hil_core::RxFrame;
-use vehicle_loop::mapping::{MappedProtocol, MappingContext, MappingFile, SimSignals};
-use vehicle_loop::protocol::{BenchProtocol, EmaStatus};
 
 fn report(name: &str, mut per_cycle: Vec<f64>) {
     per_cycle.sort_by(f64::total_cmp);

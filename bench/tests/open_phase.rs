@@ -3,15 +3,14 @@
 //! phase reads exactly zero current in the actuator's outputs while the fault acts and
 //! carries current again once it clears; and the scenario's `phase` key is checked.
 
-use std::process::Command;
-
+use bench::config::{BenchConfig, DEFAULT_CONFIG_TOML};
+use bench::faults::{FaultConfig, FaultKind, FaultSet};
+use bench::protocol::{BenchProtocol, TvcCommand};
+use bench::system::TvcBench;
 use can_protocol::{Database, TVC_BENCH_DBC};
 use ema_models::Phase;
 use hil_core::{BenchSystem, LoopStatus, TxQueue};
-use vehicle_loop::bench::{Mechanics, TvcBench};
-use vehicle_loop::config::{BenchConfig, DEFAULT_CONFIG_TOML};
-use vehicle_loop::faults::{FaultConfig, FaultKind, FaultSet};
-use vehicle_loop::protocol::{BenchProtocol, TvcCommand};
+use vehicle_loop::mechanics::Mechanics;
 use vehicle_loop::stand::TestStand;
 
 fn open_phase(target: &str, phase: Option<Phase>, at_s: Option<f64>, until_s: Option<f64>) -> FaultConfig {
@@ -51,7 +50,7 @@ fn level_2_config() -> BenchConfig {
 fn bench_with(c: &BenchConfig, faults: &[FaultConfig]) -> TvcBench {
     let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
     let protocol = BenchProtocol::new(db.clone(), c.loop_.period_s, c.bus.max_counter_jump).unwrap();
-    let stand = TestStand::new(&c.stand, &c.actuator).unwrap();
+    let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
     let mut b =
         TvcBench::new(protocol, Mechanics::Stand(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
     let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
@@ -93,8 +92,8 @@ fn a_scheduled_open_phase_zeroes_that_phase_current_while_it_acts() {
     assert_eq!((r[0].activations, r[0].first_active_cycle, r[0].active_cycles), (1, Some(300), 300), "{r:?}");
 }
 
-/// On the shipped default (EMA1 a level-1 torque source) the fault is refused at start,
-/// naming the fault and why, before the run begins.
+/// On the shipped default (EMA1 a level-1 torque source) the fault is refused, naming the
+/// fault and why (the command line's refusal at start: `tvc-hil/tests/cli.rs`).
 #[test]
 fn an_open_phase_on_a_torque_source_motor_is_refused_at_start() {
     let c = BenchConfig::embedded().unwrap();
@@ -104,20 +103,6 @@ fn an_open_phase_on_a_torque_source_motor_is_refused_at_start() {
         .expect("refused");
     assert_eq!(i, 0);
     assert!(why.contains("open_phase") && why.contains("motor.level 2 or 3"), "{why}");
-
-    let dir = std::env::temp_dir().join(format!("tvc-hil-open-phase-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("open.toml");
-    let fault = "\n[[fault]]\nname = \"open\"\nkind = \"open_phase\"\ntarget = \"EMA1\"\nphase = \"b\"\nat_s = 0.1\n";
-    std::fs::write(&path, format!("{DEFAULT_CONFIG_TOML}{fault}")).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_tvc-hil"))
-        .args(["run", "--config", path.to_str().unwrap(), "--duration", "0.2", "--clock", "stepped"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("fault[0].kind") && err.contains("open_phase needs a motor with phase windings"), "{err}");
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// `phase` parses as "a" | "b" | "c"; an `open_phase` without one, a `phase` on another

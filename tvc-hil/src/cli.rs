@@ -1,0 +1,99 @@
+//! The command line: subcommands and their options (clap).
+
+use std::path::PathBuf;
+
+use bench::config::ClockKind;
+use clap::{Args, Parser, Subcommand};
+use hil_core::OverrunPolicy;
+
+/// Hardware-in-the-loop bench simulator for the electro-mechanical actuators of a
+/// rocket engine's thrust vector control, over SocketCAN.
+#[derive(Debug, Parser)]
+#[command(name = "tvc-hil", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the bench loop. With no options: the embedded CALLISTO-class default on the
+    /// loopback bus, flown by the built-in flight-computer stand-in, in real time.
+    Run(RunArgs),
+    /// Measure the loop's own wake-up latency with no model work and cyclictest with the same
+    /// period, priority, duration and CPU, in alternating rounds, and set the two side by side.
+    Latency(crate::latency::LatencyArgs),
+    /// Write report.html (self-contained, plots inline) and report.json for a run directory.
+    Report(ReportArgs),
+}
+
+/// Options of `tvc-hil report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A directory written by `tvc-hil run --out` or `tvc-hil latency --out`.
+    #[arg(value_name = "RUN_DIR")]
+    pub run_dir: PathBuf,
+}
+
+/// Options of `tvc-hil run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// TOML configuration (default: the embedded configs/callisto.toml; configs/callisto-flight.toml flies the vehicle).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// `loopback` (in-process, with the built-in stand-in peer) or a SocketCAN
+    /// interface such as `vcan0` or `can0` (default: the config's bus.interface).
+    #[arg(long, value_name = "IFACE|loopback")]
+    pub bus: Option<String>,
+    /// `realtime` (absolute deadlines) or `stepped` (one period per SYNC frame).
+    #[arg(long, value_parser = clock_parser())]
+    pub clock: Option<ClockKind>,
+    /// Model time to run, s; 0 runs until stopped (Ctrl-C, or no SYNC for the
+    /// sync timeout). Default: the config's loop.duration_s.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub duration: Option<f64>,
+    /// Write signals.csv, tx_frames.jsonl, timing.csv and summary.json here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// A fault scenario: a TOML file of `[[fault]]` tables (time-tagged or switched over CAN),
+    /// used instead of the config's own `[[fault]]` list.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Stepped clock: stop after this long without a SYNC frame, s (default: the
+    /// config's loop.sync_timeout_s).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub sync_timeout: Option<f64>,
+    /// Realtime clock: SCHED_FIFO priority of the loop thread, 1..99; 0 runs at normal
+    /// priority (default: the config's realtime.priority).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(0..=99))]
+    pub priority: Option<u8>,
+    /// Realtime clock: pin the loop thread to this CPU (default: the config's realtime.cpu).
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
+    /// Realtime clock: `skip`, `halt` or `allow N` (default: the config's loop.overrun_policy).
+    #[arg(long, value_name = "POLICY")]
+    pub overrun: Option<OverrunPolicy>,
+    /// Realtime clock: sleep to this long before each deadline and spin the rest, µs; 0
+    /// sleeps all the way (default: the config's realtime.busy_wait_us).
+    #[arg(long, value_name = "US")]
+    pub busy_wait_us: Option<u64>,
+    /// Show progress on stderr once a second (default: when stderr is a terminal).
+    #[arg(long)]
+    pub progress: bool,
+    /// Realtime clock, with --out: run cyclictest (rt-tests) with the same period and
+    /// duration, write cyclictest.json and the report beside it. With the loop pinned (--cpu)
+    /// at SCHED_FIFO, cyclictest runs during the run on the same CPU one priority above the
+    /// loop (the same window of host noise; the loop cannot delay it); otherwise right after
+    /// the run, on the loop's CPU at its priority.
+    #[arg(long)]
+    pub compare_cyclictest: bool,
+}
+
+/// `realtime` or `stepped`, listed in `--help` and in the error for anything else.
+fn clock_parser() -> impl clap::builder::TypedValueParser<Value = ClockKind> {
+    use clap::builder::TypedValueParser as _;
+    clap::builder::PossibleValuesParser::new(ClockKind::NAMES.map(|(name, _)| name))
+        .map(|name| name.parse::<ClockKind>().expect("one of the possible values"))
+}

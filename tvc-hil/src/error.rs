@@ -1,0 +1,41 @@
+//! Why a command could not start or finish.
+
+use bench::config::ConfigError;
+use bench::protocol::ProtocolError;
+use thiserror::Error;
+
+/// Why a run could not start or finish.
+#[derive(Debug, Error)]
+pub enum AppError {
+    /// Bad configuration.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Bad command-line value.
+    #[error("{0}")]
+    Usage(String),
+    /// Bad DBC.
+    #[error("{path}: {source}")]
+    Dbc {
+        /// File.
+        path: String,
+        /// Why.
+        source: can_protocol::DbcLoadError,
+    },
+    /// The DBC lacks what the bench needs.
+    #[error("{path}: {source}")]
+    Protocol {
+        /// File.
+        path: String,
+        /// Why.
+        source: ProtocolError,
+    },
+    /// The bus could not be opened.
+    #[error(transparent)]
+    Bus(#[from] hil_core::BusError),
+    /// Writing outputs failed.
+    #[error("{0}")]
+    Output(String),
+    /// The report could not be made.
+    #[error(transparent)]
+    Report(#[from] report::ReportError),
+}

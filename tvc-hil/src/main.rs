@@ -1,0 +1,39 @@
+//! `tvc-hil`: the command line of the bench.
+#![deny(missing_docs, missing_debug_implementations)]
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+mod cli;
+mod error;
+mod latency;
+mod run;
+mod summary;
+
+use cli::{Cli, Command};
+use error::AppError;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("tvc-hil: error: {err}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Run the command line; returns the process exit code.
+fn dispatch(cli: Cli) -> Result<ExitCode, AppError> {
+    match cli.command {
+        Command::Run(args) => run::run(args),
+        Command::Latency(args) => crate::latency::run(args),
+        Command::Report(args) => {
+            let out = summary::write_report(&args.run_dir)?;
+            println!("report: {} and {}", out.html.display(), out.json.display());
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}

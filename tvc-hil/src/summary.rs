@@ -1,0 +1,250 @@
+//! What a finished run reports: the terminal summary, `summary.json` and the files beside it.
+
+use std::path::Path;
+
+use bench::config::ClockKind;
+use bench::protocol::RxCounters;
+use bench::standin::StandinReport;
+use bench::system::Tracking;
+use hil_core::rt::RtStatus;
+use hil_core::RunReport;
+use serde_json::json;
+use vehicle_loop::vehicle::Vehicle;
+
+use crate::error::AppError;
+use crate::run::RunPlan;
+
+pub(crate) fn write_file(path: &Path, text: &str) -> Result<(), AppError> {
+    std::fs::write(path, text).map_err(|e| AppError::Output(format!("cannot write {}: {e}", path.display())))
+}
+
+/// Write a value as pretty JSON.
+pub(crate) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), AppError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| AppError::Output(e.to_string()))?;
+    write_file(path, &(text + "\n"))
+}
+
+/// Make a run directory's report.
+pub(crate) fn write_report(dir: &Path) -> Result<report::ReportOutput, AppError> {
+    Ok(report::write_report(dir)?)
+}
+
+/// The `timing` record of `summary.json`.
+pub(crate) fn timing_json(r: &RunReport) -> Result<serde_json::Value, AppError> {
+    let mut timing = serde_json::to_value(r.timing).map_err(|e| AppError::Output(e.to_string()))?;
+    timing["overrun_policy"] = json!(r.overrun_policy);
+    timing["last_overrun_cause"] = json!(r.last_overrun_cause);
+    timing["inter_arrival_ns"] = r.inter_arrival_ns.iter().map(|(name, p)| (name.clone(), json!(p))).collect();
+    Ok(timing)
+}
+
+pub(crate) fn us(ns: f64) -> String {
+    format!("{:.1}", ns / 1000.0)
+}
+
+/// Everything a finished run reports, for the terminal summary and `summary.json`.
+pub(crate) struct RunOutcome {
+    pub(crate) report: RunReport,
+    pub(crate) rt: RtStatus,
+    pub(crate) tracking: Tracking,
+    pub(crate) rx: RxCounters,
+    pub(crate) tx_clamped: u64,
+    pub(crate) standin: Option<StandinReport>,
+    /// The vehicle's state at the end of the run, when there is a vehicle.
+    pub(crate) vehicle: Option<serde_json::Value>,
+    /// What the command watchdog did, when configured.
+    pub(crate) watchdog: Option<bench::system::WatchdogReport>,
+    /// What each fault of the scenario did, when there is one.
+    pub(crate) faults: Option<Vec<bench::faults::FaultReport>>,
+}
+
+/// The vehicle at the end of a run: mass properties and the navigation truth.
+pub(crate) fn vehicle_json(v: &Vehicle) -> serde_json::Value {
+    let p = v.mass_properties();
+    let o = v.outputs();
+    let i = p.inertia_com_s;
+    json!({
+        "mode": v.mode(),
+        "time_s": v.time_s(),
+        "mass_kg": p.mass_kg,
+        "com_structure_m": [p.com_s_m[0], p.com_s_m[1], p.com_s_m[2]],
+        "inertia_com_structure_kg_m2": [[i[(0, 0)], i[(0, 1)], i[(0, 2)]], [i[(1, 0)], i[(1, 1)], i[(1, 2)]], [i[(2, 0)], i[(2, 1)], i[(2, 2)]]],
+        "propellant_kg": o.propellant_kg,
+        "thrust_n": o.thrust_n,
+        "position_world_m": o.position_w_m,
+        "velocity_world_m_s": o.velocity_w_m_s,
+        "attitude_wb": o.attitude_wb,
+        "rate_body_rad_s": o.rate_b_rad_s,
+        "stand_force_body_n": o.stand_force_b_n,
+        "stand_moment_body_n_m": o.stand_moment_b_n_m,
+    })
+}
+
+pub(crate) fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
+    let RunOutcome { report: r, rt, tracking: t, rx, tx_clamped, standin, vehicle: _, watchdog, faults } = outcome;
+    let period = plan.config.loop_.period_s;
+    println!(
+        "run: {} cycles ({:.3} s model time) on {}, {} clock, period {} ms, {} substeps; stopped: {:?}",
+        r.cycles,
+        r.cycles as f64 * period,
+        plan.iface,
+        plan.clock.name(),
+        period * 1e3,
+        plan.config.loop_.substeps,
+        r.stop_reason
+    );
+    println!(
+        "rx: {} frames, {} commands accepted, {} bad CRC, {} bad counter, {} unknown id, {} bad DLC, {} SYNC ({} gaps), {} discarded, {} errors",
+        rx.frames, rx.cmd_accepted, rx.bad_crc, rx.bad_counter, rx.unknown_id, rx.bad_dlc, rx.sync, rx.sync_gaps, r.bus.rx_discarded, r.bus.rx_errors
+    );
+    if r.bus.rx_kernel_drops > 0 {
+        println!("rx: {} frames dropped by the kernel (the socket's receive queue was full)", r.bus.rx_kernel_drops);
+    }
+    let c = r.bus.controller;
+    if c.error_frames > 0 || r.bus.bus_reopened > 0 {
+        println!(
+            "bus: {} controller error frames, {} bus-off, {} restarts, {} reopened (interface re-created)",
+            c.error_frames, c.bus_off, c.restarted, r.bus.bus_reopened
+        );
+    }
+    println!(
+        "tx: {} frames, {} queue full, {} errors, {} over the per-cycle queue, {} values clamped to the DBC range",
+        r.bus.tx_frames, r.bus.tx_queue_full, r.bus.tx_errors, r.bus.tx_overflow, tx_clamped
+    );
+    println!(
+        "tracking: pitch error rms {:.4} deg, max {:.4} deg; yaw error rms {:.4} deg, max {:.4} deg",
+        t.pitch_rms_deg, t.pitch_max_deg, t.yaw_rms_deg, t.yaw_max_deg
+    );
+    // min/avg/p99/max in µs, the shape of every timing line.
+    let figures = |p: &hil_core::Percentiles| {
+        format!("{}/{}/{}/{}", us(p.min as f64), us(p.avg), us(p.p99 as f64), us(p.max as f64))
+    };
+    if r.timing.wake_latency_ns.count > 0 {
+        println!("timing: wake-up latency min/avg/p99/max = {} us", figures(&r.timing.wake_latency_ns));
+    }
+    println!(
+        "timing: compute min/avg/p99/max = {} us; overruns {} ({} deadlines skipped, policy {})",
+        figures(&r.timing.compute_ns),
+        r.timing.overruns,
+        r.timing.skipped_cycles,
+        r.overrun_policy
+    );
+    let l = &r.timing.rx_to_tx_ns;
+    if l.count > 0 {
+        println!("timing: rx-to-tx latency min/avg/p99/max = {} us over {} commands", figures(l), l.count);
+    }
+    if plan.clock == ClockKind::Realtime {
+        let o = &rt.obtained;
+        println!(
+            "rt: {} priority {}, cpu {}, memory {}{}",
+            o.policy,
+            o.priority,
+            o.cpu.map_or("not pinned".to_string(), |c| c.to_string()),
+            if o.memory_locked { "locked" } else { "not locked" },
+            if rt.warnings.is_empty() { String::new() } else { format!(" ({} warnings)", rt.warnings.len()) }
+        );
+    }
+    if let Some(s) = standin {
+        println!(
+            "stand-in: {} commands sent, {} frames received, {} E2E errors",
+            s.commands_sent, s.frames_received, s.e2e_errors
+        );
+    }
+    if r.log_dropped > 0 {
+        println!("log: {} records dropped (writer too slow)", r.log_dropped);
+    }
+    if let Some(w) = watchdog {
+        println!(
+            "watchdog: {} trips, {} recoveries ({:?} after {} cycles without a valid command){}",
+            w.trips,
+            w.recoveries,
+            w.safe_action,
+            w.timeout_cycles,
+            if w.tripped { "; tripped at the end" } else { "" }
+        );
+    }
+    for f in faults.iter().flatten() {
+        println!(
+            "fault {} ({:?}{}): {} activations, {} cycles active{}",
+            f.name,
+            f.kind,
+            f.target.as_deref().map_or(String::new(), |t| format!(" on {t}")),
+            f.activations,
+            f.active_cycles,
+            if f.frames_affected > 0 { format!(", {} frames affected", f.frames_affected) } else { String::new() }
+                + &if f.frames_lost > 0 {
+                    format!(", {} lost (delay line full)", f.frames_lost)
+                } else {
+                    String::new()
+                }
+        );
+    }
+    if let Some(v) = outcome.vehicle.as_ref() {
+        let f = |key: &str, i: usize| v[key][i].as_f64().unwrap_or(f64::NAN);
+        println!(
+            "vehicle ({}): mass {:.1} kg, propellant {:.1} kg; position [{:.2}, {:.2}, {:.2}] m, velocity [{:.2}, {:.2}, {:.2}] m/s (world)",
+            v["mode"].as_str().unwrap_or("?"),
+            v["mass_kg"].as_f64().unwrap_or(f64::NAN),
+            v["propellant_kg"].as_f64().unwrap_or(f64::NAN),
+            f("position_world_m", 0),
+            f("position_world_m", 1),
+            f("position_world_m", 2),
+            f("velocity_world_m_s", 0),
+            f("velocity_world_m_s", 1),
+            f("velocity_world_m_s", 2),
+        );
+    }
+}
+
+pub(crate) fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Result<(), AppError> {
+    let RunOutcome { report: r, rt, tracking: t, rx, tx_clamped, standin, vehicle, watchdog, faults } = outcome;
+    let timing = timing_json(r)?;
+    let summary = json!({
+        "cycles": r.cycles,
+        "clock": plan.clock.name(),
+        "bus": plan.iface,
+        "period_s": plan.config.loop_.period_s,
+        "substeps": plan.config.loop_.substeps,
+        "stop_reason": r.stop_reason,
+        "protocol": {
+            "dbc": plan.dbc_name,
+            "mapping": plan.config.bus.mapping.as_ref().map(|p| p.display().to_string()),
+        },
+        "rx": {
+            "frames": rx.frames,
+            "cmd_accepted": rx.cmd_accepted,
+            "bad_crc": rx.bad_crc,
+            "bad_counter": rx.bad_counter,
+            "unknown_id": rx.unknown_id,
+            "bad_dlc": rx.bad_dlc,
+            "sync": rx.sync,
+            "sync_gaps": rx.sync_gaps,
+            "fault_cmds": rx.fault_cmds,
+            "demand_accepted": rx.demand_accepted,
+            "discarded": r.bus.rx_discarded,
+            "kernel_drops": r.bus.rx_kernel_drops,
+            "error_frames": r.bus.controller.error_frames,
+            "bus_off": r.bus.controller.bus_off,
+            "bus_restarts": r.bus.controller.restarted,
+            "bus_reopened": r.bus.bus_reopened,
+            "errors": r.bus.rx_errors,
+        },
+        "tx": {
+            "frames": r.bus.tx_frames,
+            "errors": r.bus.tx_errors,
+            "queue_full": r.bus.tx_queue_full,
+            "overflow": r.bus.tx_overflow,
+            "clamped_values": tx_clamped,
+        },
+        "timing": timing,
+        "rt": rt,
+        "machine": report::machine::MachineFacts::read(),
+        "log": { "dropped": r.log_dropped },
+        "tracking": t,
+        "standin": standin,
+        "vehicle": vehicle,
+        "watchdog": watchdog,
+        "faults": faults,
+    });
+    write_json(&dir.join("summary.json"), &summary)
+}
