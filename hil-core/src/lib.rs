@@ -14,12 +14,14 @@
 pub mod bus;
 pub mod clock;
 pub mod log;
+pub mod loop_thread;
 pub mod rt;
 pub mod runner;
 pub mod timing;
 
 pub use bus::{Bus, BusError, LoopbackBus, RxFrame, SocketCanBus, TxQueue};
 pub use clock::ClockMode;
+pub use loop_thread::{run_on_loop_thread, LoopThreadError};
 pub use runner::{
     BenchSystem, FrameKind, LoopStatus, OverrunCause, OverrunPolicy, RunLimits, RunReport, Runner, RunnerOptions,
     StopReason,

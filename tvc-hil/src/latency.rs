@@ -96,40 +96,43 @@ pub fn run(args: LatencyArgs) -> Result<ExitCode, AppError> {
         if args.no_cyclictest { " (skipped)" } else { "" },
         priority.map_or("normal priority".to_string(), |p| format!("SCHED_FIFO {p}"))
     );
-    // The loop thread runs a round each time it is told to, then waits (outside any cycle).
+    // The loop thread runs a round each time it is told to, then waits (outside any cycle);
+    // cyclictest takes its turn in between, from this thread.
     let (go, rounds_to_run) = std::sync::mpsc::channel::<()>();
     let (round_done, finished_rounds) = std::sync::mpsc::channel::<()>();
-    let loop_thread = std::thread::Builder::new()
-        .name("tvc-hil-loop".into())
-        .stack_size(8 << 20)
-        .spawn(move || {
-            let (rt, _rt_guard) = hil_core::rt::apply(&request);
+    let params = CyclictestParams::new(args.period_us, priority, round_s, args.cpu);
+    let mut cyclictest_rounds = Vec::new();
+    let (report, rt) = hil_core::run_on_loop_thread(
+        &request,
+        move || {
             let (bus, _peer) = LoopbackBus::pair(16);
             let options =
                 RunnerOptions { busy_wait: Duration::from_micros(request.busy_wait_us), ..Default::default() };
             // One runner for every round: its histograms accumulate.
-            let mut runner = Runner::with_options(bus, ClockMode::Realtime, period, None, options);
+            Runner::with_options(bus, ClockMode::Realtime, period, None, options)
+        },
+        move |runner, _rt| {
             let mut report = None;
             while rounds_to_run.recv().is_ok() {
                 let limits = RunLimits { max_cycles: Some(cycles_per_round), stop: None };
                 report = Some(runner.run(&mut IdleSystem, limits));
                 let _ = round_done.send(());
             }
-            (report, rt)
-        })
-        .map_err(|e| AppError::Output(format!("cannot start the loop thread: {e}")))?;
-    let params = CyclictestParams::new(args.period_us, priority, round_s, args.cpu);
-    let mut cyclictest_rounds = Vec::new();
-    for _ in 0..rounds {
-        if go.send(()).is_err() || finished_rounds.recv().is_err() {
-            break;
-        }
-        if !args.no_cyclictest {
-            cyclictest_rounds.push(cyclictest::run(&params));
-        }
-    }
-    drop(go);
-    let (report, rt) = loop_thread.join().map_err(|_| AppError::Output("the loop thread panicked".into()))?;
+            report
+        },
+        |_finished| {
+            for _ in 0..rounds {
+                if go.send(()).is_err() || finished_rounds.recv().is_err() {
+                    break;
+                }
+                if !args.no_cyclictest {
+                    cyclictest_rounds.push(cyclictest::run(&params));
+                }
+            }
+            drop(go);
+        },
+    )
+    .map_err(|e| AppError::Output(e.to_string()))?;
     let report = report.ok_or_else(|| AppError::Output("the loop thread ran no round".into()))?;
     for warning in &rt.warnings {
         eprintln!("warning: {warning}");

@@ -441,9 +441,6 @@ pub(crate) struct Execution {
     pub(crate) rt: RtStatus,
 }
 
-/// Stack of the loop thread: room for the prefaulted part and the models.
-pub(crate) const LOOP_STACK_BYTES: usize = 8 << 20;
-
 /// Run the loop on its own thread (real-time setup applies to it alone) while this thread
 /// shows progress; the log producer is dropped at the end so the writer can finish.
 /// Take and drop every frame sent to `bus` until `done`.
@@ -475,43 +472,42 @@ pub(crate) fn execute<B: Bus + Send>(
     };
     let period = Duration::from_secs_f64(c.loop_.period_s);
     let rt_request = if clock == ClockMode::Realtime { plan.rt_request } else { RtRequest::NONE };
-    std::thread::scope(|scope| {
-        let handle = std::thread::Builder::new()
-            .name("tvc-hil-loop".into())
-            .stack_size(LOOP_STACK_BYTES)
-            .spawn_scoped(scope, move || {
-                let (rt, _rt_guard) = hil_core::rt::apply(&rt_request);
-                for warning in &rt.warnings {
-                    eprintln!("warning: {warning}");
-                }
-                let mut runner = Runner::with_options(bus, clock, period, log, options);
-                println!(
-                    "tvc-hil ready bus={} clock={} period_s={} scheduling={} {}",
-                    plan.iface,
-                    plan.clock.name(),
-                    c.loop_.period_s,
-                    rt.obtained.policy,
-                    rt.obtained.priority
-                );
-                let _ = std::io::stdout().flush();
-                let report = runner.run(bench, limits);
-                drop(runner.take_log());
-                Execution { report, rt }
-            })
-            .map_err(|e| AppError::Output(format!("cannot start the loop thread: {e}")))?;
-        if show_progress {
-            report_progress(&handle, &progress, plan);
-        }
-        handle.join().map_err(|_| AppError::Output("the loop thread panicked".into()))
-    })
+    let (report, rt) = hil_core::run_on_loop_thread(
+        &rt_request,
+        move || Runner::with_options(bus, clock, period, log, options),
+        |runner, rt| {
+            for warning in &rt.warnings {
+                eprintln!("warning: {warning}");
+            }
+            println!(
+                "tvc-hil ready bus={} clock={} period_s={} scheduling={} {}",
+                plan.iface,
+                plan.clock.name(),
+                c.loop_.period_s,
+                rt.obtained.policy,
+                rt.obtained.priority
+            );
+            let _ = std::io::stdout().flush();
+            let report = runner.run(bench, limits);
+            drop(runner.take_log());
+            report
+        },
+        |finished| {
+            if show_progress {
+                report_progress(finished, &progress, plan);
+            }
+        },
+    )
+    .map_err(|e| AppError::Output(e.to_string()))?;
+    Ok(Execution { report, rt })
 }
 
 /// Once a second on stderr: cycles done, model time, and the speed against real time.
-pub(crate) fn report_progress<T>(handle: &std::thread::ScopedJoinHandle<'_, T>, progress: &AtomicU64, plan: &RunPlan) {
+pub(crate) fn report_progress(finished: &dyn Fn() -> bool, progress: &AtomicU64, plan: &RunPlan) {
     let start = Instant::now();
     let period_s = plan.config.loop_.period_s;
     let mut next = Duration::from_secs(1);
-    while !handle.is_finished() {
+    while !finished() {
         std::thread::sleep(Duration::from_millis(50));
         if start.elapsed() < next {
             continue;
