@@ -125,7 +125,7 @@ pub const MAX_BABBLE_FRAMES: f64 = 32.0;
 const DELAY_SLOTS: usize = 256;
 
 /// What a fault did in a run.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct FaultReport {
     /// Its name.
     pub name: String,

@@ -12,7 +12,7 @@ use hil_core::{Bus, LoopbackBus};
 use serde::Serialize;
 
 /// What the stand-in saw.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub struct StandinReport {
     /// Commands sent.
     pub commands_sent: u64,

@@ -84,7 +84,7 @@ fn vehicle_signals(o: &VehicleOutputs) -> [f64; 26] {
 }
 
 /// Command-tracking figures of a run (command minus actual deflection).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct Tracking {
     /// RMS pitch error, deg.
     pub pitch_rms_deg: f64,
@@ -252,7 +252,7 @@ impl BoardSensors {
 }
 
 /// What the command watchdog did in a run.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct WatchdogReport {
     /// The safe action configured.
     pub safe_action: SafeAction,
