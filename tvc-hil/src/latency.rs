@@ -16,10 +16,10 @@ use clap::Args;
 use hil_core::rt::RtRequest;
 use hil_core::{BenchSystem, ClockMode, FrameKind, LoopStatus, LoopbackBus, RunLimits, Runner, RunnerOptions, RxFrame};
 use hil_core::{RunReport, TxQueue};
-use serde_json::json;
+use report::schema::{Histograms, LogRecord, RtRecord, Summary, SummaryTiming};
 
 use crate::error::AppError;
-use report::cyclictest::{self, CyclictestOutput, CyclictestParams, CyclictestResult};
+use crate::cyclictest::{self, CyclictestOutput, CyclictestParams, CyclictestResult};
 use report::machine::MachineFacts;
 
 /// Options of `tvc-hil latency`.
@@ -139,23 +139,31 @@ pub fn run(args: LatencyArgs) -> Result<ExitCode, AppError> {
     if let Some(dir) = &args.out {
         let machine = MachineFacts::read();
         std::fs::create_dir_all(dir).map_err(|e| AppError::Output(format!("--out {}: {e}", dir.display())))?;
-        let summary = json!({
-            "kind": "latency",
+        let summary = Summary {
+            kind: Some("latency".into()),
             // Every round's cycles (the report of the last round counts its own only).
-            "cycles": report.timing.compute_ns.count,
-            "clock": "realtime",
-            "bus": "none (idle loop)",
-            "period_s": args.period_us as f64 * 1e-6,
-            "rounds": rounds,
-            "substeps": 0,
-            "stop_reason": report.stop_reason,
-            "timing": crate::summary::timing_json(&report)?,
-            "rt": rt,
-            "machine": machine,
-            "log": { "dropped": report.log_dropped },
-        });
-        crate::summary::write_json(&dir.join("summary.json"), &summary)?;
-        crate::summary::write_json(&dir.join("histograms.json"), &report.histograms)?;
+            cycles: report.timing.compute_ns.count,
+            clock: "realtime".into(),
+            bus: Some("none (idle loop)".into()),
+            period_s: args.period_us as f64 * 1e-6,
+            rounds: Some(rounds),
+            substeps: 0,
+            stop_reason: report::schema::name_of(&report.stop_reason),
+            protocol: None,
+            rx: None,
+            tx: None,
+            timing: SummaryTiming::from(&report),
+            rt: Some(RtRecord::from(&rt)),
+            machine: Some(machine),
+            log: LogRecord { dropped: report.log_dropped },
+            tracking: None,
+            standin: None,
+            vehicle: None,
+            watchdog: None,
+            faults: None,
+        };
+        crate::summary::write_summary(dir, &summary)?;
+        crate::summary::write_json(&dir.join("histograms.json"), &Histograms::from(&report.histograms))?;
         if let Some(c) = &cyclictest {
             cyclictest::write_json(dir, c).map_err(|e| AppError::Output(e.to_string()))?;
         }
@@ -168,7 +176,7 @@ pub fn run(args: LatencyArgs) -> Result<ExitCode, AppError> {
 /// all, percentiles recomputed on the merged histogram. Any failed round makes the whole
 /// unavailable (with that round's reason).
 fn merge_rounds(params: &CyclictestParams, rounds: u64, results: &[CyclictestResult]) -> CyclictestResult {
-    let mut merged = CyclictestResult::from_output(params, "");
+    let mut merged = cyclictest::from_output(params, "");
     merged.command = format!("{} (x{rounds} rounds)", params.command_line());
     merged.duration_s = params.duration_s * rounds;
     if let Some(failed) = results.iter().find(|r| !r.available) {

@@ -8,6 +8,7 @@ use clap::Parser;
 mod cli;
 mod error;
 mod latency;
+mod cyclictest;
 mod run;
 mod summary;
 

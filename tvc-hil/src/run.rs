@@ -26,7 +26,7 @@ use vehicle_loop::vehicle::Vehicle;
 use crate::cli::RunArgs;
 use crate::error::AppError;
 use crate::summary::{
-    print_summary, us, vehicle_json, write_file, write_json, write_report, write_summary_json, RunOutcome,
+    print_summary, us, vehicle_record, write_file, write_json, write_report, write_summary_json, RunOutcome,
 };
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -294,7 +294,7 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
                 params.command_line()
             );
             Some(std::thread::spawn(move || {
-                let mut result = report::cyclictest::run(&params);
+                let mut result = crate::cyclictest::run(&params);
                 result.when = Some("during".into());
                 result
             }))
@@ -367,14 +367,14 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         rx: bench.protocol().counters(),
         tx_clamped: bench.protocol().tx_clamped(),
         standin,
-        vehicle: bench.stand().vehicle().map(vehicle_json),
+        vehicle: bench.stand().vehicle().map(vehicle_record),
         watchdog: bench.watchdog(),
         faults: bench.faults().map(|f| f.reports()),
     };
     print_summary(&plan, &outcome);
     if let Some(dir) = &args.out {
         write_summary_json(dir, &plan, &outcome)?;
-        write_json(&dir.join("histograms.json"), &outcome.report.histograms)?;
+        write_json(&dir.join("histograms.json"), &report::schema::Histograms::from(&outcome.report.histograms))?;
         if args.compare_cyclictest {
             let during = beside.and_then(|handle| handle.join().ok());
             compare_with_cyclictest(dir, &plan, &outcome, during)?;
@@ -388,10 +388,10 @@ pub(crate) fn cyclictest_params(
     plan: &RunPlan,
     cycles: u64,
     cpu: Option<usize>,
-) -> report::cyclictest::CyclictestParams {
+) -> crate::cyclictest::CyclictestParams {
     let period_us = (plan.config.loop_.period_s * 1e6).round() as u64;
     let duration_s = ((cycles as f64 * plan.config.loop_.period_s).round() as u64).max(1);
-    report::cyclictest::CyclictestParams::new(period_us, plan.rt_request.priority, duration_s, cpu)
+    crate::cyclictest::CyclictestParams::new(period_us, plan.rt_request.priority, duration_s, cpu)
 }
 
 /// The operating system's floor for this run: cyclictest's run beside it (`during`), or else
@@ -401,14 +401,14 @@ pub(crate) fn compare_with_cyclictest(
     dir: &Path,
     plan: &RunPlan,
     outcome: &RunOutcome,
-    during: Option<report::cyclictest::CyclictestResult>,
+    during: Option<crate::cyclictest::CyclictestResult>,
 ) -> Result<(), AppError> {
     let result = match during {
         Some(result) => result,
         None => {
             let params = cyclictest_params(plan, outcome.report.cycles, plan.rt_request.cpu);
             println!("cyclictest: {} (after the run) ...", params.command_line());
-            let mut result = report::cyclictest::run(&params);
+            let mut result = crate::cyclictest::run(&params);
             result.when = Some("after".into());
             result
         }
@@ -424,7 +424,7 @@ pub(crate) fn compare_with_cyclictest(
         ),
         None => println!("cyclictest: not available: {}", result.error.as_deref().unwrap_or("unknown reason")),
     }
-    report::cyclictest::write_json(dir, &result).map_err(|e| AppError::Output(e.to_string()))?;
+    crate::cyclictest::write_json(dir, &result).map_err(|e| AppError::Output(e.to_string()))?;
     let report = write_report(dir)?;
     println!("report: {}", report.html.display());
     Ok(())

@@ -8,7 +8,9 @@ use bench::standin::StandinReport;
 use bench::system::Tracking;
 use hil_core::rt::RtStatus;
 use hil_core::RunReport;
-use serde_json::json;
+use report::schema::{
+    LogRecord, ProtocolRecord, RtRecord, RxRecord, Summary, SummaryTiming, TxRecord, VehicleRecord,
+};
 use vehicle_loop::vehicle::Vehicle;
 
 use crate::error::AppError;
@@ -24,18 +26,16 @@ pub(crate) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(
     write_file(path, &(text + "\n"))
 }
 
+/// Write `dir/summary.json`, its keys in alphabetical order at every level (as it always
+/// was: the file is compared and diffed by people and tools).
+pub(crate) fn write_summary(dir: &Path, summary: &Summary) -> Result<(), AppError> {
+    let value = serde_json::to_value(summary).map_err(|e| AppError::Output(e.to_string()))?;
+    write_json(&dir.join("summary.json"), &value)
+}
+
 /// Make a run directory's report.
 pub(crate) fn write_report(dir: &Path) -> Result<report::ReportOutput, AppError> {
     Ok(report::write_report(dir)?)
-}
-
-/// The `timing` record of `summary.json`.
-pub(crate) fn timing_json(r: &RunReport) -> Result<serde_json::Value, AppError> {
-    let mut timing = serde_json::to_value(r.timing).map_err(|e| AppError::Output(e.to_string()))?;
-    timing["overrun_policy"] = json!(r.overrun_policy);
-    timing["last_overrun_cause"] = json!(r.last_overrun_cause);
-    timing["inter_arrival_ns"] = r.inter_arrival_ns.iter().map(|(name, p)| (name.clone(), json!(p))).collect();
-    Ok(timing)
 }
 
 pub(crate) fn us(ns: f64) -> String {
@@ -51,7 +51,7 @@ pub(crate) struct RunOutcome {
     pub(crate) tx_clamped: u64,
     pub(crate) standin: Option<StandinReport>,
     /// The vehicle's state at the end of the run, when there is a vehicle.
-    pub(crate) vehicle: Option<serde_json::Value>,
+    pub(crate) vehicle: Option<VehicleRecord>,
     /// What the command watchdog did, when configured.
     pub(crate) watchdog: Option<bench::system::WatchdogReport>,
     /// What each fault of the scenario did, when there is one.
@@ -59,25 +59,25 @@ pub(crate) struct RunOutcome {
 }
 
 /// The vehicle at the end of a run: mass properties and the navigation truth.
-pub(crate) fn vehicle_json(v: &Vehicle) -> serde_json::Value {
+pub(crate) fn vehicle_record(v: &Vehicle) -> VehicleRecord {
     let p = v.mass_properties();
     let o = v.outputs();
     let i = p.inertia_com_s;
-    json!({
-        "mode": v.mode(),
-        "time_s": v.time_s(),
-        "mass_kg": p.mass_kg,
-        "com_structure_m": [p.com_s_m[0], p.com_s_m[1], p.com_s_m[2]],
-        "inertia_com_structure_kg_m2": [[i[(0, 0)], i[(0, 1)], i[(0, 2)]], [i[(1, 0)], i[(1, 1)], i[(1, 2)]], [i[(2, 0)], i[(2, 1)], i[(2, 2)]]],
-        "propellant_kg": o.propellant_kg,
-        "thrust_n": o.thrust_n,
-        "position_world_m": o.position_w_m,
-        "velocity_world_m_s": o.velocity_w_m_s,
-        "attitude_wb": o.attitude_wb,
-        "rate_body_rad_s": o.rate_b_rad_s,
-        "stand_force_body_n": o.stand_force_b_n,
-        "stand_moment_body_n_m": o.stand_moment_b_n_m,
-    })
+    VehicleRecord {
+        mode: report::schema::name_of(&v.mode()).unwrap_or_default(),
+        time_s: v.time_s(),
+        mass_kg: p.mass_kg,
+        com_structure_m: [p.com_s_m[0], p.com_s_m[1], p.com_s_m[2]],
+        inertia_com_structure_kg_m2: [0, 1, 2].map(|r| [i[(r, 0)], i[(r, 1)], i[(r, 2)]]),
+        propellant_kg: o.propellant_kg,
+        thrust_n: o.thrust_n,
+        position_world_m: o.position_w_m,
+        velocity_world_m_s: o.velocity_w_m_s,
+        attitude_wb: o.attitude_wb,
+        rate_body_rad_s: o.rate_b_rad_s,
+        stand_force_body_n: o.stand_force_b_n,
+        stand_moment_body_n_m: o.stand_moment_b_n_m,
+    }
 }
 
 pub(crate) fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
@@ -180,71 +180,64 @@ pub(crate) fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
         );
     }
     if let Some(v) = outcome.vehicle.as_ref() {
-        let f = |key: &str, i: usize| v[key][i].as_f64().unwrap_or(f64::NAN);
+        let (p, u) = (v.position_world_m, v.velocity_world_m_s);
         println!(
             "vehicle ({}): mass {:.1} kg, propellant {:.1} kg; position [{:.2}, {:.2}, {:.2}] m, velocity [{:.2}, {:.2}, {:.2}] m/s (world)",
-            v["mode"].as_str().unwrap_or("?"),
-            v["mass_kg"].as_f64().unwrap_or(f64::NAN),
-            v["propellant_kg"].as_f64().unwrap_or(f64::NAN),
-            f("position_world_m", 0),
-            f("position_world_m", 1),
-            f("position_world_m", 2),
-            f("velocity_world_m_s", 0),
-            f("velocity_world_m_s", 1),
-            f("velocity_world_m_s", 2),
+            v.mode, v.mass_kg, v.propellant_kg, p[0], p[1], p[2], u[0], u[1], u[2],
         );
     }
 }
 
 pub(crate) fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Result<(), AppError> {
-    let RunOutcome { report: r, rt, tracking: t, rx, tx_clamped, standin, vehicle, watchdog, faults } = outcome;
-    let timing = timing_json(r)?;
-    let summary = json!({
-        "cycles": r.cycles,
-        "clock": plan.clock.name(),
-        "bus": plan.iface,
-        "period_s": plan.config.loop_.period_s,
-        "substeps": plan.config.loop_.substeps,
-        "stop_reason": r.stop_reason,
-        "protocol": {
-            "dbc": plan.dbc_name,
-            "mapping": plan.config.bus.mapping.as_ref().map(|p| p.display().to_string()),
-        },
-        "rx": {
-            "frames": rx.frames,
-            "cmd_accepted": rx.cmd_accepted,
-            "bad_crc": rx.bad_crc,
-            "bad_counter": rx.bad_counter,
-            "unknown_id": rx.unknown_id,
-            "bad_dlc": rx.bad_dlc,
-            "sync": rx.sync,
-            "sync_gaps": rx.sync_gaps,
-            "fault_cmds": rx.fault_cmds,
-            "demand_accepted": rx.demand_accepted,
-            "discarded": r.bus.rx_discarded,
-            "kernel_drops": r.bus.rx_kernel_drops,
-            "error_frames": r.bus.controller.error_frames,
-            "bus_off": r.bus.controller.bus_off,
-            "bus_restarts": r.bus.controller.restarted,
-            "bus_reopened": r.bus.bus_reopened,
-            "errors": r.bus.rx_errors,
-        },
-        "tx": {
-            "frames": r.bus.tx_frames,
-            "errors": r.bus.tx_errors,
-            "queue_full": r.bus.tx_queue_full,
-            "overflow": r.bus.tx_overflow,
-            "clamped_values": tx_clamped,
-        },
-        "timing": timing,
-        "rt": rt,
-        "machine": report::machine::MachineFacts::read(),
-        "log": { "dropped": r.log_dropped },
-        "tracking": t,
-        "standin": standin,
-        "vehicle": vehicle,
-        "watchdog": watchdog,
-        "faults": faults,
-    });
-    write_json(&dir.join("summary.json"), &summary)
+    let RunOutcome { report: r, rt, tracking, rx, tx_clamped, standin, vehicle, watchdog, faults } = outcome;
+    let summary = Summary {
+        kind: None,
+        cycles: r.cycles,
+        clock: plan.clock.name().to_string(),
+        bus: Some(plan.iface.clone()),
+        period_s: plan.config.loop_.period_s,
+        rounds: None,
+        substeps: plan.config.loop_.substeps,
+        stop_reason: report::schema::name_of(&r.stop_reason),
+        protocol: Some(ProtocolRecord {
+            dbc: plan.dbc_name.clone(),
+            mapping: plan.config.bus.mapping.as_ref().map(|p| p.display().to_string()),
+        }),
+        rx: Some(RxRecord {
+            frames: Some(rx.frames),
+            cmd_accepted: Some(rx.cmd_accepted),
+            bad_crc: Some(rx.bad_crc),
+            bad_counter: Some(rx.bad_counter),
+            unknown_id: Some(rx.unknown_id),
+            bad_dlc: Some(rx.bad_dlc),
+            sync: Some(rx.sync),
+            sync_gaps: Some(rx.sync_gaps),
+            fault_cmds: Some(rx.fault_cmds),
+            demand_accepted: Some(rx.demand_accepted),
+            discarded: Some(r.bus.rx_discarded),
+            kernel_drops: Some(r.bus.rx_kernel_drops),
+            error_frames: Some(r.bus.controller.error_frames),
+            bus_off: Some(r.bus.controller.bus_off),
+            bus_restarts: Some(r.bus.controller.restarted),
+            bus_reopened: Some(r.bus.bus_reopened),
+            errors: Some(r.bus.rx_errors),
+        }),
+        tx: Some(TxRecord {
+            frames: Some(r.bus.tx_frames),
+            errors: Some(r.bus.tx_errors),
+            queue_full: Some(r.bus.tx_queue_full),
+            overflow: Some(r.bus.tx_overflow),
+            clamped_values: Some(*tx_clamped),
+        }),
+        timing: SummaryTiming::from(r),
+        rt: Some(RtRecord::from(rt)),
+        machine: Some(report::machine::MachineFacts::read()),
+        log: LogRecord { dropped: r.log_dropped },
+        tracking: Some(*tracking),
+        standin: Some(*standin),
+        vehicle: Some(vehicle.clone()),
+        watchdog: Some(*watchdog),
+        faults: Some(faults.clone()),
+    };
+    write_summary(dir, &summary)
 }

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use serde::{Deserialize, Serialize};
+pub use report::schema::{CyclictestResult, LatencyUs};
 
 /// How cyclictest is run.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -86,38 +86,6 @@ impl CyclictestParams {
             _ => Ok(()),
         }
     }
-}
-
-/// Latency figures in µs, the percentile record of `cyclictest.json`.
-pub type LatencyUs = hil_core::Percentiles;
-
-/// The content of `cyclictest.json`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct CyclictestResult {
-    /// cyclictest ran and its output was understood.
-    pub available: bool,
-    /// The command run.
-    pub command: String,
-    /// Wake-up interval, µs.
-    pub period_us: u64,
-    /// SCHED_FIFO priority asked for (`null`: SCHED_OTHER).
-    pub priority: Option<u8>,
-    /// Run length, s.
-    pub duration_s: u64,
-    /// CPU pinned to.
-    pub cpu: Option<usize>,
-    /// Figures (`null` when not available).
-    pub latency_us: Option<LatencyUs>,
-    /// Non-empty 1 µs buckets `[us, count]`, increasing.
-    pub histogram_us: Vec<(u64, u64)>,
-    /// Samples past the histogram's range.
-    pub overflows: u64,
-    /// Why it is not available.
-    pub error: Option<String>,
-    /// When it ran: `"after"` the run (on the loop's CPU), `"during"` the run (on another
-    /// CPU, the same window of host noise) or `"rounds"` (alternating with the idle loop).
-    #[serde(default)]
-    pub when: Option<String>,
 }
 
 /// What cyclictest's `-h` output says.
@@ -201,7 +169,7 @@ fn parse_first(value: &str, slot: &mut Option<u64>) -> Result<(), String> {
 }
 
 /// Figures from parsed output. Percentiles are the smallest bucket at which the cumulative
-/// count reaches ⌈q·n⌉ ([`crate::quantile_rank`], n counting the overflows). A percentile that falls among the
+/// count reaches ⌈q·n⌉ ([`report::figures::quantile_rank`], n counting the overflows). A percentile that falls among the
 /// overflows is reported as the histogram's range, a lower bound: that errs against the
 /// loop in the loop-vs-cyclictest ratio, never for it.
 pub fn latency(out: &CyclictestOutput) -> LatencyUs {
@@ -212,7 +180,7 @@ pub fn latency(out: &CyclictestOutput) -> LatencyUs {
         return LatencyUs::default();
     }
     let quantile = |q: f64| {
-        let target = crate::quantile_rank(count, q);
+        let target = report::figures::quantile_rank(count, q);
         let mut cumulative = 0;
         for &(us, c) in &out.histogram_us {
             cumulative = u64::saturating_add(cumulative, c);
@@ -246,41 +214,39 @@ pub fn latency(out: &CyclictestOutput) -> LatencyUs {
     }
 }
 
-impl CyclictestResult {
-    fn unavailable(params: &CyclictestParams, error: String) -> Self {
-        CyclictestResult {
-            available: false,
+fn unavailable(params: &CyclictestParams, error: String) -> CyclictestResult {
+    CyclictestResult {
+        available: false,
+        command: params.command_line(),
+        period_us: params.period_us,
+        priority: params.priority,
+        duration_s: params.duration_s,
+        cpu: params.cpu,
+        latency_us: None,
+        histogram_us: Vec::new(),
+        overflows: 0,
+        error: Some(error),
+        when: None,
+    }
+}
+
+/// The result of a run whose output was `stdout`.
+pub fn from_output(params: &CyclictestParams, stdout: &str) -> CyclictestResult {
+    match parse_output(stdout) {
+        Ok(out) => CyclictestResult {
+            available: true,
             command: params.command_line(),
             period_us: params.period_us,
             priority: params.priority,
             duration_s: params.duration_s,
             cpu: params.cpu,
-            latency_us: None,
-            histogram_us: Vec::new(),
-            overflows: 0,
-            error: Some(error),
+            latency_us: Some(latency(&out)),
+            histogram_us: out.histogram_us,
+            overflows: out.overflows,
+            error: None,
             when: None,
-        }
-    }
-
-    /// The result of a run whose output was `stdout`.
-    pub fn from_output(params: &CyclictestParams, stdout: &str) -> Self {
-        match parse_output(stdout) {
-            Ok(out) => CyclictestResult {
-                available: true,
-                command: params.command_line(),
-                period_us: params.period_us,
-                priority: params.priority,
-                duration_s: params.duration_s,
-                cpu: params.cpu,
-                latency_us: Some(latency(&out)),
-                histogram_us: out.histogram_us,
-                overflows: out.overflows,
-                error: None,
-                when: None,
-            },
-            Err(e) => Self::unavailable(params, format!("cannot read cyclictest's output: {e}")),
-        }
+        },
+        Err(e) => unavailable(params, format!("cannot read cyclictest's output: {e}")),
     }
 }
 
@@ -291,7 +257,7 @@ const GRACE: Duration = Duration::from_secs(30);
 /// binary, a refused priority or unreadable output give `available: false` and the reason.
 pub fn run(params: &CyclictestParams) -> CyclictestResult {
     if let Err(e) = params.check() {
-        return CyclictestResult::unavailable(params, e);
+        return unavailable(params, e);
     }
     let mut child = match Command::new(&params.program)
         .args(params.args())
@@ -303,10 +269,10 @@ pub fn run(params: &CyclictestParams) -> CyclictestResult {
         Ok(child) => child,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             let error = format!("{} not found (install rt-tests): {e}", params.program.display());
-            return CyclictestResult::unavailable(params, error);
+            return unavailable(params, error);
         }
         Err(e) => {
-            return CyclictestResult::unavailable(params, format!("cannot start {}: {e}", params.program.display()))
+            return unavailable(params, format!("cannot start {}: {e}", params.program.display()))
         }
     };
     // Read both pipes while waiting: a 10000-bucket histogram is larger than a pipe's buffer.
@@ -339,12 +305,12 @@ pub fn run(params: &CyclictestParams) -> CyclictestResult {
     let stdout = stdout.join().unwrap_or_default();
     let stderr = stderr.join().unwrap_or_default();
     match status {
-        Err(e) => CyclictestResult::unavailable(params, e),
+        Err(e) => unavailable(params, e),
         Ok(status) if !status.success() => {
             let said = excerpt(if stderr.trim().is_empty() { &stdout } else { &stderr });
-            CyclictestResult::unavailable(params, format!("cyclictest failed ({status}): {said}"))
+            unavailable(params, format!("cyclictest failed ({status}): {said}"))
         }
-        Ok(_) => CyclictestResult::from_output(params, &stdout),
+        Ok(_) => from_output(params, &stdout),
     }
 }
 
@@ -495,7 +461,7 @@ mod tests {
     #[test]
     fn json_round_trip_has_the_spec_keys() {
         let p = CyclictestParams::new(1000, Some(80), 2, Some(1));
-        let r = CyclictestResult::from_output(&p, REAL);
+        let r = from_output(&p, REAL);
         let dir = std::env::temp_dir().join(format!("tvc-cyclictest-json-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         write_json(&dir, &r).unwrap();
