@@ -10,7 +10,7 @@
 //! efficiency), to see which of them makes the difference. Commands are held over each loop
 //! period and the physics runs `substeps` steps per period, as on the bench.
 //!
-//! Run: `cargo run --release -p vehicle-loop --example fidelity_comparison -- --out docs/figures`.
+//! Run: `cargo run --release -p report --example fidelity_comparison -- --out docs/figures`.
 //! Writes `fidelity-comparison.svg` and `fidelity-comparison.json` in the output folder and
 //! prints the tracking-error table.
 
@@ -24,7 +24,8 @@ use bench::config::BenchConfig;
 use ema_models::TransmissionParams;
 use linear_tf::LinearActuator;
 use nalgebra::Vector2;
-use plotters::prelude::*;
+use report::figures::decimate;
+use report::plot::{self, Chart, Legend, Line, RGBColor, Style, YAxis, BLACK, PALETTE};
 use vehicle_loop::stand::{strokes_from_angles, TestStand};
 
 /// Length of the profile, s.
@@ -199,63 +200,39 @@ fn workspace_relative(path: &Path) -> String {
     }
 }
 
-/// Envelope-preserving decimation for the plot: the min and max of each bucket, in time order,
-/// so chatter faster than the plot's resolution still shows as a band.
-fn decimate(t: &[f64], v: &[f64], bucket: usize) -> Vec<(f64, f64)> {
-    let mut out = Vec::with_capacity(2 * t.len() / bucket + 2);
-    for (tc, vc) in t.chunks(bucket).zip(v.chunks(bucket)) {
-        let (imin, imax) = (0..vc.len())
-            .fold((0, 0), |(lo, hi), i| (if vc[i] < vc[lo] { i } else { lo }, if vc[i] > vc[hi] { i } else { hi }));
-        let (first, second) = if imin <= imax { (imin, imax) } else { (imax, imin) };
-        out.push((tc[first], vc[first]));
-        if second != first {
-            out.push((tc[second], vc[second]));
-        }
-    }
-    out
-}
-
 struct Series<'a> {
     label: &'a str,
     color: RGBColor,
     values: Vec<f64>,
 }
 
+/// The panels in a column under the figure's title, each line decimated to the min and max
+/// of every 5 samples (chatter faster than the plot's resolution still shows as a band).
 fn plot(path: &Path, t: &[f64], panels: &[(String, Vec<Series>)]) -> Result<(), Box<dyn Error>> {
-    let root = SVGBackend::new(path, (1100, 1650)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let root = root.titled(
-        "TVC deflection: linear TF actuator vs stand with PDE 3 / motor 3 / transmission 6 EMAs",
-        ("sans-serif", 20),
-    )?;
-    for (area, (title, series)) in root.split_evenly((panels.len(), 1)).iter().zip(panels) {
-        let (lo, hi) = series
-            .iter()
-            .flat_map(|s| s.values.iter())
-            .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-        let pad = 0.08 * (hi - lo).max(1e-6);
-        let mut chart = ChartBuilder::on(area)
-            .caption(title, ("sans-serif", 16))
-            .margin(8)
-            .x_label_area_size(32)
-            .y_label_area_size(64)
-            .build_cartesian_2d(0.0..DURATION_S, (lo - pad)..(hi + pad))?;
-        chart.configure_mesh().x_desc("t, s").y_desc("deg").light_line_style(WHITE.mix(0.0)).draw()?;
-        for s in series {
-            let color = s.color;
-            chart
-                .draw_series(LineSeries::new(decimate(t, &s.values, 5), color.stroke_width(1)))?
-                .label(s.label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .draw()?;
-    }
-    root.present()?;
+    let charts: Vec<Chart> = panels
+        .iter()
+        .map(|(title, series)| {
+            let (lo, hi) = series
+                .iter()
+                .flat_map(|s| s.values.iter())
+                .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+            let pad = 0.08 * (hi - lo).max(1e-6);
+            Chart {
+                caption: title.clone(),
+                x_desc: "t, s".into(),
+                y_desc: "deg".into(),
+                x: (0.0, DURATION_S),
+                y: YAxis::Linear(lo - pad, hi + pad),
+                lines: series
+                    .iter()
+                    .map(|s| Line { label: s.label.into(), color: s.color, points: decimate(t, &s.values, 5) })
+                    .collect(),
+                legend: Legend::UpperRight,
+            }
+        })
+        .collect();
+    let title = "TVC deflection: linear TF actuator vs stand with PDE 3 / motor 3 / transmission 6 EMAs";
+    std::fs::write(path, plot::svg((1100, 1650), Some(title), &Style::FIGURE, &charts)?)?;
     Ok(())
 }
 
@@ -343,8 +320,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let svg = args.out.join("fidelity-comparison.svg");
     let column = |trace: &Trace, axis: usize| trace.angles_deg.iter().map(|a| a[axis]).collect::<Vec<f64>>();
     let minus = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x - y).collect::<Vec<f64>>();
-    let (blue, red) = (RGBColor(31, 119, 180), RGBColor(214, 39, 40));
-    let (green, purple) = (RGBColor(44, 160, 44), RGBColor(148, 103, 189));
+    let [blue, red, green, purple] = PALETTE;
     let panels: Vec<(String, Vec<Series>)> = ["Pitch", "Yaw"]
         .iter()
         .enumerate()

@@ -15,7 +15,7 @@
 //! differences normalised by the reference run's largest |rate| on each axis. The loop runs at
 //! 1 kHz, each command held over the 10 substeps of 100 µs, as on the bench.
 //!
-//! Run: `cargo run --release -p vehicle-loop --example vehicle_comparison -- --out docs/figures`.
+//! Run: `cargo run --release -p report --example vehicle_comparison -- --out docs/figures`.
 //! Writes `twd-comparison.svg`, `slosh-comparison.svg` and `vehicle-comparison.json`.
 //! Sensitivity (write elsewhere): `--loop-w W` (attitude loop, rad/s, default 1.5),
 //! `--lox-bottom-m X`, `--lh2-bottom-m X` (a tank's bottom along structure x, m; default the
@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 
 use bench::config::{ActuatorConfig, BenchConfig};
 use nalgebra::{Quaternion, UnitQuaternion, Vector2, Vector3};
-use plotters::prelude::*;
+use report::plot::{self, Chart, Legend, Line, RGBColor, Style, YAxis, PALETTE};
 use vehicle_loop::params::{StandParams, VehicleParams};
 use vehicle_loop::slosh::cylinder_slosh;
 use vehicle_loop::stand::strokes_from_angles;
@@ -252,36 +252,35 @@ struct Report {
 type Panel = (&'static str, &'static str, Vec<(&'static str, RGBColor, Vec<f64>)>);
 
 fn plot(path: &Path, title: &str, t: &[f64], panels: &[Panel]) -> Result<(), Box<dyn Error>> {
-    let root = SVGBackend::new(path, (1100, 330 * panels.len() as u32 + 40)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let root = root.titled(title, ("sans-serif", 20))?;
-    for (area, (caption, unit, series)) in root.split_evenly((panels.len(), 1)).iter().zip(panels) {
-        let (lo, hi) =
-            series.iter().flat_map(|s| s.2.iter()).fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-        let pad = 0.08 * (hi - lo).max(1e-9);
-        let mut chart = ChartBuilder::on(area)
-            .caption(*caption, ("sans-serif", 16))
-            .margin(8)
-            .x_label_area_size(32)
-            .y_label_area_size(72)
-            .build_cartesian_2d(0.0..DURATION_S, (lo - pad)..(hi + pad))?;
-        chart.configure_mesh().x_desc("t, s").y_desc(*unit).light_line_style(WHITE.mix(0.0)).draw()?;
-        for &(label, color, ref values) in series {
-            // Every 5th sample (200 Hz): the fastest content here (stick-slip, TWD) is below 10 Hz.
-            let points = t.iter().zip(values).step_by(5).map(|(&t, &v)| (t, v));
-            chart
-                .draw_series(LineSeries::new(points, color.stroke_width(1)))?
-                .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .draw()?;
-    }
-    root.present()?;
+    let charts: Vec<Chart> = panels
+        .iter()
+        .map(|(caption, unit, series)| {
+            let (lo, hi) = series
+                .iter()
+                .flat_map(|s| s.2.iter())
+                .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+            let pad = 0.08 * (hi - lo).max(1e-9);
+            Chart {
+                caption: caption.to_string(),
+                x_desc: "t, s".into(),
+                y_desc: unit.to_string(),
+                x: (0.0, DURATION_S),
+                y: YAxis::Linear(lo - pad, hi + pad),
+                // Every 5th sample (200 Hz): the fastest content here (stick-slip, TWD) is below 10 Hz.
+                lines: series
+                    .iter()
+                    .map(|(label, color, values)| Line {
+                        label: label.to_string(),
+                        color: *color,
+                        points: t.iter().zip(values).step_by(5).map(|(&t, &v)| (t, v)).collect(),
+                    })
+                    .collect(),
+                legend: Legend::UpperLeft,
+            }
+        })
+        .collect();
+    let size = (1100, 330 * panels.len() as u32 + 40);
+    std::fs::write(path, plot::svg(size, Some(title), &Style { y_label_area: 72, ..Style::FIGURE }, &charts)?)?;
     Ok(())
 }
 
@@ -433,7 +432,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     std::fs::create_dir_all(&out)?;
     std::fs::write(out.join("vehicle-comparison.json"), serde_json::to_string_pretty(&report)? + "\n")?;
 
-    let colors = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
+    let colors = PALETTE;
     let series = |labels: &[&'static str], values: Vec<Vec<f64>>| {
         labels.iter().zip(colors).zip(values).map(|((l, c), v)| (*l, c, v)).collect()
     };
