@@ -54,7 +54,7 @@ fn speed_of_sound() -> f64 {
 /// A validated aerodynamic model.
 #[derive(Clone, Debug)]
 pub struct Aero {
-    config: AeroParams,
+    params: AeroParams,
 }
 
 /// The aerodynamic load at one instant, structure axes.
@@ -74,7 +74,7 @@ pub struct AeroLoad {
 
 impl Aero {
     /// Check the tables: sizes, increasing axes, finite values.
-    pub fn new(config: &AeroParams) -> Result<Self, ParamError> {
+    pub fn new(params: &AeroParams) -> Result<Self, ParamError> {
         let positive = |key: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
@@ -82,11 +82,11 @@ impl Aero {
                 Err(ParamError::new(format!("vehicle.aero.{key}"), format!("must be positive, got {v}")))
             }
         };
-        positive("reference_area_m2", config.reference_area_m2)?;
-        positive("density_kg_m3", config.density_kg_m3)?;
-        positive("scale_height_m", config.scale_height_m)?;
-        positive("speed_of_sound_m_s", config.speed_of_sound_m_s)?;
-        for (key, axis) in [("alpha_deg", &config.alpha_deg), ("mach", &config.mach)] {
+        positive("reference_area_m2", params.reference_area_m2)?;
+        positive("density_kg_m3", params.density_kg_m3)?;
+        positive("scale_height_m", params.scale_height_m)?;
+        positive("speed_of_sound_m_s", params.speed_of_sound_m_s)?;
+        for (key, axis) in [("alpha_deg", &params.alpha_deg), ("mach", &params.mach)] {
             if axis.is_empty() || axis.iter().any(|v| !v.is_finite() || *v < 0.0) {
                 return Err(ParamError::new(format!("vehicle.aero.{key}"), "needs finite values >= 0"));
             }
@@ -94,36 +94,36 @@ impl Aero {
                 return Err(ParamError::new(format!("vehicle.aero.{key}"), "must increase strictly"));
             }
         }
-        if config.alpha_deg[config.alpha_deg.len() - 1] > 180.0 {
+        if params.alpha_deg[params.alpha_deg.len() - 1] > 180.0 {
             return Err(ParamError::new("vehicle.aero.alpha_deg", "the total angle of attack is at most 180 deg"));
         }
         for (key, table) in [
-            ("axial", &config.axial),
-            ("normal", &config.normal),
-            ("center_of_pressure_m", &config.center_of_pressure_m),
+            ("axial", &params.axial),
+            ("normal", &params.normal),
+            ("center_of_pressure_m", &params.center_of_pressure_m),
         ] {
-            if table.len() != config.alpha_deg.len() {
+            if table.len() != params.alpha_deg.len() {
                 return Err(ParamError::new(
                     format!("vehicle.aero.{key}"),
-                    format!("needs one row per alpha_deg ({}), got {}", config.alpha_deg.len(), table.len()),
+                    format!("needs one row per alpha_deg ({}), got {}", params.alpha_deg.len(), table.len()),
                 ));
             }
             for (i, row) in table.iter().enumerate() {
-                if row.len() != config.mach.len() || row.iter().any(|v| !v.is_finite()) {
+                if row.len() != params.mach.len() || row.iter().any(|v| !v.is_finite()) {
                     return Err(ParamError::new(
                         format!("vehicle.aero.{key}[{i}]"),
-                        format!("needs {} finite values, one per mach", config.mach.len()),
+                        format!("needs {} finite values, one per mach", params.mach.len()),
                     ));
                 }
             }
         }
-        Ok(Aero { config: config.clone() })
+        Ok(Aero { params: params.clone() })
     }
 
     /// The load on a vehicle whose forward axis is `-x_S`, given the velocity of the
     /// structure origin `velocity_s`, the body rate `rate_s` (both S axes) and the altitude.
     pub fn load(&self, velocity_s: &Vector3<f64>, rate_s: &Vector3<f64>, altitude_m: f64) -> AeroLoad {
-        let c = &self.config;
+        let c = &self.params;
         // The centre of pressure moves with α; evaluate the airspeed at the table's first
         // point, then look up where it really is (the rotational part is a small correction).
         let first_cp = Vector3::new(c.center_of_pressure_m[0][0], 0.0, 0.0);

@@ -228,7 +228,7 @@ impl VehicleParams {
             return Err(ParamError::new("vehicle.propulsion.tank_flow_share", format!("must sum to 1, got {total}")));
         }
         for t in &self.tank {
-            crate::slosh::SloshTable::from_config(t)?;
+            crate::slosh::SloshTable::from_params(t)?;
         }
         if let Some(a) = &self.aero {
             crate::aero::Aero::new(a)?;

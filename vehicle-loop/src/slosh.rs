@@ -50,7 +50,7 @@ fn default_levels() -> usize {
     41
 }
 
-/// `[[vehicle.tank]]` config record.
+/// `[[vehicle.tank]]` parameter record.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TankParams {
@@ -77,13 +77,13 @@ pub struct TankParams {
     pub table_levels: usize,
     /// Optional: the table given explicitly instead of computed (rows sorted by liquid mass).
     #[serde(default)]
-    pub table: Option<Vec<SloshRowConfig>>,
+    pub table: Option<Vec<SloshRowParams>>,
 }
 
 /// One explicit table row; heights from the tank bottom.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
-pub struct SloshRowConfig {
+pub struct SloshRowParams {
     /// Liquid mass of this fill level, kg.
     pub liquid_mass_kg: f64,
     /// Non-sloshing mass m0, kg.
@@ -195,7 +195,7 @@ pub struct SloshTable {
 
 impl SloshTable {
     /// Builds the table, computed from the closed forms or taken from `c.table`, after validating `c`.
-    pub fn from_config(c: &TankParams) -> Result<SloshTable, ParamError> {
+    pub fn from_params(c: &TankParams) -> Result<SloshTable, ParamError> {
         let key = |f: &str| format!("vehicle.tank[{}].{f}", c.name);
         let err = |f: &str, why: String| Err(ParamError::new(key(f), why));
         for (f, v) in [("radius_m", c.radius_m), ("height_m", c.height_m), ("density_kg_m3", c.density_kg_m3)] {
@@ -403,7 +403,7 @@ mod tests {
     #[test]
     fn table_rows_preserve_mass_com_and_inertia() {
         for modes in 0..=3 {
-            let table = SloshTable::from_config(&TankParams { slosh_modes: modes, ..lox() }).unwrap();
+            let table = SloshTable::from_params(&TankParams { slosh_modes: modes, ..lox() }).unwrap();
             assert_eq!(table.rows().len(), 41);
             for s in &table.rows()[1..] {
                 let m_t = s.liquid_mass_kg;
@@ -445,7 +445,7 @@ mod tests {
 
     #[test]
     fn interpolation_is_exact_at_rows_linear_between_and_clamped() {
-        let table = SloshTable::from_config(&lox()).unwrap();
+        let table = SloshTable::from_params(&lox()).unwrap();
         let rows = table.rows();
         for r in rows {
             assert_eq!(table.at_mass(r.liquid_mass_kg), *r);
@@ -470,7 +470,7 @@ mod tests {
     }
 
     fn explicit() -> TankParams {
-        let row = |m: f64, m0: f64, h0: f64, i: [f64; 2], modes: Vec<[f64; 3]>| SloshRowConfig {
+        let row = |m: f64, m0: f64, h0: f64, i: [f64; 2], modes: Vec<[f64; 3]>| SloshRowParams {
             liquid_mass_kg: m,
             fixed_mass_kg: m0,
             fixed_height_m: h0,
@@ -489,7 +489,7 @@ mod tests {
 
     #[test]
     fn explicit_table_is_used() {
-        let table = SloshTable::from_config(&explicit()).unwrap();
+        let table = SloshTable::from_params(&explicit()).unwrap();
         assert_eq!(table.rows().len(), 2);
         let s = table.at_mass(500.0);
         assert_eq!((s.fixed_mass_kg, s.fixed_height_m, s.fixed_inertia_kg_m2), (400.0, 0.25, [50.0, 100.0]));
@@ -511,7 +511,7 @@ mod tests {
     #[test]
     fn bad_config_values_name_the_key() {
         type Edit = fn(&mut TankParams);
-        fn rows(c: &mut TankParams) -> &mut Vec<SloshRowConfig> {
+        fn rows(c: &mut TankParams) -> &mut Vec<SloshRowParams> {
             c.table.as_mut().unwrap()
         }
         let cases: Vec<(&str, Edit)> = vec![
@@ -541,7 +541,7 @@ mod tests {
             for (key, edit) in list {
                 let mut c = base.clone();
                 edit(&mut c);
-                let e = SloshTable::from_config(&c).expect_err(key);
+                let e = SloshTable::from_params(&c).expect_err(key);
                 assert_eq!(e.field, key, "{e}");
             }
         }

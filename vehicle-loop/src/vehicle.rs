@@ -241,7 +241,7 @@ impl Vehicle {
         let mount = EngineMount::new(stand, actuators)?;
         let mut tanks = Vec::with_capacity(vehicle.tank.len());
         for (i, t) in vehicle.tank.iter().enumerate() {
-            let table = SloshTable::from_config(t)?;
+            let table = SloshTable::from_params(t)?;
             let liquid_kg = t.propellant_mass_kg;
             let now = table.at_mass(liquid_kg);
             tanks.push(Tank {
