@@ -18,7 +18,7 @@ use crate::mapping::{EmaSignals, MappedProtocol, SimSignals};
 use crate::protocol::{BenchProtocol, BoardMeasurements, EmaStatus, Inbound, RxCounters, TvcCommand, VehicleTelemetry};
 use ema_models::EmaOutputs;
 use vehicle_loop::mechanics::Mechanics;
-use vehicle_loop::stand::{angles_from_strokes, strokes_from_angles};
+use vehicle_loop::gimbal::{angles_from_strokes, strokes_from_angles};
 use vehicle_loop::vehicle::VehicleOutputs;
 
 /// Extra `signals.csv` columns when the vehicle model runs.
@@ -159,7 +159,7 @@ impl BusProtocol {
 pub struct TvcBench {
     protocol: BusProtocol,
     period_s: f64,
-    stand: Mechanics,
+    stand: Box<dyn Mechanics>,
     gimbal_limit_deg: f64,
     command: TvcCommand,
     stroke_cmd_m: Vector2<f64>,
@@ -322,7 +322,7 @@ impl TvcBench {
     /// A bench at rest with a zero command.
     pub fn new(
         protocol: impl Into<BusProtocol>,
-        stand: Mechanics,
+        stand: Box<dyn Mechanics>,
         gimbal_limit_deg: f64,
         period_s: f64,
         substeps: u32,
@@ -504,8 +504,8 @@ impl TvcBench {
     }
 
     /// What the actuators move.
-    pub fn stand(&self) -> &Mechanics {
-        &self.stand
+    pub fn stand(&self) -> &dyn Mechanics {
+        self.stand.as_ref()
     }
 
     /// Apply a command (clamped to the gimbal range).

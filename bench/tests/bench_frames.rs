@@ -7,7 +7,6 @@ use bench::system::TvcBench;
 use can_protocol::{CanId, Database, E2eSender, Frame, TVC_BENCH_DBC};
 use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
 use proptest::prelude::*;
-use vehicle_loop::mechanics::Mechanics;
 use vehicle_loop::stand::TestStand;
 
 fn bench() -> TvcBench {
@@ -15,7 +14,7 @@ fn bench() -> TvcBench {
     let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
     let protocol = BenchProtocol::new(db, c.loop_.period_s, c.bus.max_counter_jump).unwrap();
     let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
-    TvcBench::new(protocol, Mechanics::Stand(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps)
+    TvcBench::new(protocol, Box::new(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps)
 }
 
 struct Fc {
@@ -332,7 +331,7 @@ mod faults {
         let mut b = with_faults(&[fault(FaultKind::SensorBias, "EMA1", Some(0.5), None, bias)]);
         let mut fc = Fc::new();
         let sent = hold(&mut b, &mut fc, 0, 1500, 1.0);
-        let cmd_m = vehicle_loop::stand::strokes_from_angles(
+        let cmd_m = vehicle_loop::gimbal::strokes_from_angles(
             b.stand().geometry(),
             nalgebra::Vector2::new(1f64.to_radians(), 0.0),
         )[0];

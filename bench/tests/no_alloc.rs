@@ -16,9 +16,8 @@ use bench::system::TvcBench;
 use can_protocol::{Database, TVC_BENCH_DBC};
 use hil_core::log::{LogLayout, LogWriter};
 use hil_core::{ClockMode, LoopbackBus, OverrunPolicy, RunLimits, Runner, RunnerOptions, StopReason};
-use vehicle_loop::mechanics::Mechanics;
+use vehicle_loop::mechanics::new_mechanics;
 use vehicle_loop::stand::TestStand;
-use vehicle_loop::vehicle::Vehicle;
 
 struct CountingAllocator;
 
@@ -75,10 +74,7 @@ fn allocations_in_run_with(config: &str, extra: &str, cycles: u64) -> u64 {
     let period_s = substep_s * f64::from(substeps);
     let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
     let protocol = BenchProtocol::new(db.clone(), period_s, c.bus.max_counter_jump).unwrap();
-    let stand = match &c.vehicle {
-        None => Mechanics::Stand(TestStand::new(&c.stand, &c.actuator_params()).unwrap()),
-        Some(v) => Mechanics::Vehicle(Box::new(Vehicle::new(v, &c.stand, &c.actuator_params()).unwrap())),
-    };
+    let stand = new_mechanics(&c.stand, c.vehicle.as_ref(), &c.actuator_params()).unwrap();
     let mut bench = TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, period_s, substeps);
     if let Some(w) = &c.watchdog {
         bench.set_watchdog(w, period_s);
@@ -235,7 +231,7 @@ fn allocations_in_mapped_run(cycles: u64) -> u64 {
     };
     // Rates are checked against the period: the 10 ms message is 50 periods of 200 µs.
     let protocol = MappedProtocol::new(db.clone(), &mapping, ctx).unwrap();
-    let stand = Mechanics::Stand(TestStand::new(&c.stand, &c.actuator_params()).unwrap());
+    let stand = Box::new(TestStand::new(&c.stand, &c.actuator_params()).unwrap());
     let mut bench = TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, period_s, substeps);
     bench.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
     let frames: Vec<can_protocol::Frame> = P1_VECTORS

@@ -10,7 +10,6 @@ use bench::system::TvcBench;
 use can_protocol::{Database, TVC_BENCH_DBC};
 use ema_models::Phase;
 use hil_core::{BenchSystem, LoopStatus, TxQueue};
-use vehicle_loop::mechanics::Mechanics;
 use vehicle_loop::stand::TestStand;
 
 fn open_phase(target: &str, phase: Option<Phase>, at_s: Option<f64>, until_s: Option<f64>) -> FaultConfig {
@@ -52,7 +51,7 @@ fn bench_with(c: &BenchConfig, faults: &[FaultConfig]) -> TvcBench {
     let protocol = BenchProtocol::new(db.clone(), c.loop_.period_s, c.bus.max_counter_jump).unwrap();
     let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
     let mut b =
-        TvcBench::new(protocol, Mechanics::Stand(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
+        TvcBench::new(protocol, Box::new(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
     let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
     let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level, a.motor.level)).collect();
     assert_eq!(FaultSet::check_models(faults, &names, &levels), None);

@@ -13,7 +13,6 @@ use bench::system::{BoardSensors, TvcBench};
 use can_protocol::{CanId, DataIdMode, Database, Frame};
 use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
 use proptest::prelude::*;
-use vehicle_loop::mechanics::Mechanics;
 use vehicle_loop::stand::TestStand;
 
 include!("../../can-protocol/tests/data/e2e_p1_vectors.rs");
@@ -60,7 +59,7 @@ fn acme_bench() -> TvcBench {
     let protocol = resolve(&acme_mapping_text()).expect("the example mapping resolves");
     let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
     let mut b =
-        TvcBench::new(protocol, Mechanics::Stand(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
+        TvcBench::new(protocol, Box::new(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
     b.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
     b
 }
@@ -406,7 +405,7 @@ adc_bits = 12
     let protocol = MappedProtocol::new(acme_db(), &mapping, context(&c)).unwrap();
     let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
     let mut b =
-        TvcBench::new(protocol, Mechanics::Stand(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
+        TvcBench::new(protocol, Box::new(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
     b.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
     let boards = c.actuator.iter().map(|a| {
         a.board_sensors.as_ref().map_or_else(Default::default, |s| BoardSensors::new(s, c.loop_.period_s).unwrap())

@@ -19,9 +19,7 @@ use hil_core::rt::{RtRequest, RtStatus};
 use hil_core::{
     Bus, ClockMode, LoopbackBus, OverrunPolicy, RunLimits, RunReport, Runner, RunnerOptions, SocketCanBus, StopReason,
 };
-use vehicle_loop::mechanics::Mechanics;
-use vehicle_loop::stand::TestStand;
-use vehicle_loop::vehicle::Vehicle;
+use vehicle_loop::mechanics::new_mechanics;
 
 use crate::cli::RunArgs;
 use crate::error::AppError;
@@ -185,10 +183,7 @@ pub(crate) fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
     let config_error = |e: ema_models::ParamError| {
         AppError::Config(ConfigError::Key { file: plan.config_name.clone(), key: e.field, reason: e.reason })
     };
-    let stand = match &c.vehicle {
-        None => Mechanics::Stand(TestStand::new(&c.stand, &c.actuator_params()).map_err(config_error)?),
-        Some(v) => Mechanics::Vehicle(Box::new(Vehicle::new(v, &c.stand, &c.actuator_params()).map_err(config_error)?)),
-    };
+    let stand = new_mechanics(&c.stand, c.vehicle.as_ref(), &c.actuator_params()).map_err(config_error)?;
     let step_s = c.loop_.period_s / f64::from(c.loop_.substeps);
     let (max_step_s, limited_by) = stand.max_step_s();
     if step_s > max_step_s {

@@ -8,9 +8,8 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use nalgebra::Vector2;
-use vehicle_loop::mechanics::Mechanics;
-use vehicle_loop::stand::{strokes_from_angles, TestStand};
-use vehicle_loop::vehicle::Vehicle;
+use vehicle_loop::gimbal::strokes_from_angles;
+use vehicle_loop::mechanics::new_mechanics;
 
 #[path = "../tests/shipped/mod.rs"]
 mod shipped_configs;
@@ -21,12 +20,8 @@ fn shipped(name: &str) -> Shipped {
 }
 
 fn measure(name: &str, config: &Shipped, dt: f64) {
-    let mut stand = match &config.vehicle {
-        None => Mechanics::Stand(TestStand::new(&config.stand, &config.actuators()).expect("valid bench config")),
-        Some(v) => {
-            Mechanics::Vehicle(Box::new(Vehicle::new(v, &config.stand, &config.actuators()).expect("valid vehicle")))
-        }
-    };
+    let mut stand =
+        new_mechanics(&config.stand, config.vehicle.as_ref(), &config.actuators()).expect("valid bench config");
     let q_cmd = Vector2::new(1.0f64.to_radians(), -0.5f64.to_radians());
     let cmd = strokes_from_angles(stand.geometry(), q_cmd);
     let steps = 200_000;

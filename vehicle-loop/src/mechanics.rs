@@ -1,93 +1,77 @@
-//! What the actuators move, behind one interface: the engine on a rigid test stand, or the
-//! engine on the vehicle multibody model (clamped or flying).
+//! What the actuators move, behind one interface: the engine on a rigid test stand
+//! ([`TestStand`]), or the engine on the vehicle multibody model ([`Vehicle`], clamped or
+//! flying). Both carry one [`ActuatorMount`]; the accessors of the actuators are the mount's.
 
-use ema_models::{Ema, EmaOutputs};
+use ema_models::{Ema, EmaOutputs, ParamError};
 use nalgebra::Vector2;
 
-use crate::stand::{ActuatorGeometry, TestStand};
+use crate::gimbal::ActuatorGeometry;
+use crate::mount::ActuatorMount;
+use crate::params::{ActuatorParams, StandParams, VehicleParams};
+use crate::stand::TestStand;
 use crate::vehicle::Vehicle;
 
 /// What the actuators move: the engine on a rigid stand, or the engine on the vehicle
 /// multibody model (clamped or flying).
-#[derive(Debug)]
-#[allow(clippy::large_enum_variant)] // one per bench, built once, never moved in the loop
-pub enum Mechanics {
-    /// The engine on a rigid test stand (no vehicle).
-    Stand(TestStand),
-    /// The vehicle with its gimballed engine, propellant and slosh.
-    Vehicle(Box<Vehicle>),
-}
+pub trait Mechanics: std::fmt::Debug + Send {
+    /// The actuator mount.
+    fn mount(&self) -> &ActuatorMount;
 
-impl Mechanics {
-    /// Actuator geometry.
-    pub fn geometry(&self) -> &[ActuatorGeometry; 2] {
-        match self {
-            Mechanics::Stand(s) => s.geometry(),
-            Mechanics::Vehicle(v) => v.geometry(),
-        }
+    /// The actuator mount, to reach an actuator ([`Mechanics::ema_mut`]).
+    fn mount_mut(&mut self) -> &mut ActuatorMount;
+
+    /// One physics substep of `dt` with stroke commands `stroke_cmd_m`, m.
+    fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64);
+
+    /// True gimbal deflection `[pitch, yaw]`, rad.
+    fn angles_rad(&self) -> Vector2<f64>;
+
+    /// The vehicle, when there is one.
+    fn vehicle(&self) -> Option<&Vehicle> {
+        None
     }
 
-    /// One physics substep.
-    pub fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64) {
-        match self {
-            Mechanics::Stand(s) => s.step(stroke_cmd_m, dt),
-            Mechanics::Vehicle(v) => v.step(stroke_cmd_m, dt),
-        }
+    /// Largest physics step allowed, s, and what sets it (the mount's stiffest mode:
+    /// [`ActuatorMount::max_step_s`]).
+    fn max_step_s(&self) -> (f64, String) {
+        self.mount().max_step_s()
+    }
+
+    /// Actuator geometry.
+    fn geometry(&self) -> &[ActuatorGeometry; 2] {
+        self.mount().geometry()
     }
 
     /// True strokes, m.
-    pub fn strokes_m(&self) -> Vector2<f64> {
-        match self {
-            Mechanics::Stand(s) => s.strokes_m(),
-            Mechanics::Vehicle(v) => v.strokes_m(),
-        }
-    }
-
-    /// True gimbal deflection, rad.
-    pub fn angles_rad(&self) -> Vector2<f64> {
-        match self {
-            Mechanics::Stand(s) => s.angles_rad(),
-            Mechanics::Vehicle(v) => v.angles_rad(),
-        }
+    fn strokes_m(&self) -> Vector2<f64> {
+        self.mount().strokes_m()
     }
 
     /// Actuator outputs.
-    pub fn ema_outputs(&self, k: usize) -> EmaOutputs {
-        match self {
-            Mechanics::Stand(s) => s.ema_outputs(k),
-            Mechanics::Vehicle(v) => v.ema_outputs(k),
-        }
+    fn ema_outputs(&self, k: usize) -> EmaOutputs {
+        self.mount().ema_outputs(k)
     }
 
     /// The actuators.
-    pub fn emas(&self) -> &[Ema; 2] {
-        match self {
-            Mechanics::Stand(s) => s.emas(),
-            Mechanics::Vehicle(v) => v.emas(),
-        }
-    }
-
-    /// Largest physics step allowed, and what sets it.
-    pub fn max_step_s(&self) -> (f64, String) {
-        match self {
-            Mechanics::Stand(s) => s.max_step_s(),
-            Mechanics::Vehicle(v) => v.max_step_s(),
-        }
+    fn emas(&self) -> &[Ema; 2] {
+        self.mount().emas()
     }
 
     /// Actuator `k`, to switch its torque or inject its faults.
-    pub fn ema_mut(&mut self, k: usize) -> &mut Ema {
-        match self {
-            Mechanics::Stand(s) => s.ema_mut(k),
-            Mechanics::Vehicle(v) => v.ema_mut(k),
-        }
+    fn ema_mut(&mut self, k: usize) -> &mut Ema {
+        self.mount_mut().ema_mut(k)
     }
+}
 
-    /// The vehicle, when there is one.
-    pub fn vehicle(&self) -> Option<&Vehicle> {
-        match self {
-            Mechanics::Stand(_) => None,
-            Mechanics::Vehicle(v) => Some(v),
-        }
-    }
+/// The mechanics the parameters describe: the vehicle when there is a `vehicle` record, the
+/// rigid test stand otherwise.
+pub fn new_mechanics(
+    stand: &StandParams,
+    vehicle: Option<&VehicleParams>,
+    actuators: &[ActuatorParams],
+) -> Result<Box<dyn Mechanics>, ParamError> {
+    Ok(match vehicle {
+        None => Box::new(TestStand::new(stand, actuators)?),
+        Some(v) => Box::new(Vehicle::new(v, stand, actuators)?),
+    })
 }

@@ -1,9 +1,6 @@
-//! The engine on a test stand: a nozzle on a two-axis (Cardan) gimbal, moved by
-//! two EMAs acting between attach points on the structure and on the nozzle.
-//!
-//! Coordinates `q = [pitch, yaw]`: the outer gimbal turns about the stand's y axis
-//! (pitch), the inner one about the nozzle's z axis (yaw): `R(q) = Ry(pitch)·Rz(yaw)`,
-//! so the body angular velocity is `ω = Jω(q)·q̇` with `Jω = [Rz(yaw)ᵀ·e_y, e_z]`.
+//! The engine on a test stand: a nozzle on a two-axis (Cardan) gimbal ([`crate::gimbal`]),
+//! moved by the two EMAs of its [`ActuatorMount`], which act between attach points on the
+//! structure and on the nozzle.
 //!
 //! Dynamics (a rigid body about a fixed point, in reduced coordinates, solved
 //! exactly with a 2×2 mass-matrix solve each substep):
@@ -19,283 +16,43 @@
 //! The thrust acts through the gimbal point and so exerts no moment about it.
 //! Integration: semi-implicit (symplectic) Euler per substep.
 
-use ema_models::{Ema, EmaOutputs, LoadPort, StrokeState};
-use nalgebra::{Matrix2, Matrix3, Matrix3x2, RowVector2, Vector2, Vector3};
+use ema_models::LoadPort;
+use nalgebra::{Vector2, Vector3};
 
-use crate::params::{ActuatorParams, HardStopParams, StandParams};
-
-/// A one-sided contact at ±`angle_rad`: beyond the stop a spring-damper pushes back;
-/// the damping part is limited by the spring part so the contact never pulls
-/// (Modelica `ElastoGap`). Returns the generalized torque, N·m.
-pub fn hard_stop_torque(stop: &HardStopParams, angle_rad: f64, rate_rad_s: f64) -> f64 {
-    let limit = stop.angle_deg.to_radians();
-    let penetration = angle_rad.abs() - limit;
-    if penetration <= 0.0 {
-        return 0.0;
-    }
-    let spring = stop.stiffness_n_m_per_rad * penetration;
-    // Along the outward direction: the spring pushes inward, the damper opposes outward motion.
-    let outward_rate = rate_rad_s * angle_rad.signum();
-    let damper = (stop.damping_n_m_s_per_rad * outward_rate).clamp(-spring, spring);
-    -(spring + damper) * angle_rad.signum()
-}
-
-/// Attach-point geometry of one actuator.
-#[derive(Clone, Copy, Debug)]
-pub struct ActuatorGeometry {
-    /// Attach point on the structure, stand axes, m.
-    pub structure_attach_m: Vector3<f64>,
-    /// Attach point on the nozzle, nozzle axes, m.
-    pub nozzle_attach_m: Vector3<f64>,
-    /// Pin-to-pin length at zero deflection, m.
-    pub neutral_length_m: f64,
-}
-
-impl ActuatorGeometry {
-    /// Geometry from the configured attach points.
-    pub fn new(structure: [f64; 3], nozzle: [f64; 3]) -> Self {
-        let structure_attach_m = Vector3::from(structure);
-        let nozzle_attach_m = Vector3::from(nozzle);
-        ActuatorGeometry {
-            structure_attach_m,
-            nozzle_attach_m,
-            neutral_length_m: (nozzle_attach_m - structure_attach_m).norm(),
-        }
-    }
-}
-
-/// Rotation of the nozzle, `Ry(pitch)·Rz(yaw)`.
-pub fn rotation(q: Vector2<f64>) -> Matrix3<f64> {
-    Pose::new(q, Vector2::zeros()).r
-}
-
-/// `Jω(q)`: body angular velocity per coordinate rate.
-fn angular_jacobian(q: Vector2<f64>) -> Matrix3x2<f64> {
-    Pose::new(q, Vector2::zeros()).jw
-}
-
-/// The gimbal's orientation terms at one configuration and rate: computed once per
-/// substep and shared by both actuators and the mass-matrix solve (recomputing their sines
-/// and cosines at each use was most of the stand's step time).
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Pose {
-    /// `R(q)`.
-    pub(crate) r: Matrix3<f64>,
-    /// `Jω(q)`.
-    pub(crate) jw: Matrix3x2<f64>,
-    /// `J̇ω(q, q̇)·q̇`.
-    pub(crate) jdot_qdot: Vector3<f64>,
-}
-
-impl Pose {
-    pub(crate) fn new(q: Vector2<f64>, qd: Vector2<f64>) -> Self {
-        let (sp, cp) = q[0].sin_cos();
-        let (sy, cy) = q[1].sin_cos();
-        // Ry(pitch)·Rz(yaw), multiplied out.
-        let r = Matrix3::new(cp * cy, -cp * sy, sp, sy, cy, 0.0, -sp * cy, sp * sy, cp);
-        Pose {
-            r,
-            jw: Matrix3x2::new(sy, 0.0, cy, 0.0, 0.0, 1.0),
-            jdot_qdot: Vector3::new(cy, -sy, 0.0) * (qd[1] * qd[0]),
-        }
-    }
-}
-
-/// Kinematics of one actuator at a configuration.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct StrokeKinematics {
-    /// Stroke (length minus neutral length), m.
-    pub(crate) stroke_m: f64,
-    /// Stroke rate, m/s.
-    pub(crate) rate_m_s: f64,
-    /// `∂L/∂q`.
-    pub(crate) jacobian: RowVector2<f64>,
-    /// `L̈ − a·q̈`, m/s².
-    pub(crate) velocity_term: f64,
-}
-
-fn stroke_kinematics(g: &ActuatorGeometry, q: Vector2<f64>, qd: Vector2<f64>) -> StrokeKinematics {
-    stroke_kinematics_at(g, &Pose::new(q, qd), qd)
-}
-
-pub(crate) fn stroke_kinematics_at(g: &ActuatorGeometry, pose: &Pose, qd: Vector2<f64>) -> StrokeKinematics {
-    let (r, jw) = (pose.r, pose.jw);
-    let p = r * g.nozzle_attach_m; // attach point on the nozzle, stand axes
-    let d = p - g.structure_attach_m;
-    let length = d.norm();
-    let u = d / length;
-    // a = (B × Rᵀu)ᵀ Jω
-    let lever = g.nozzle_attach_m.cross(&(r.transpose() * u));
-    let jacobian = lever.transpose() * jw;
-    let omega_s = r * (jw * qd);
-    let p_dot = omega_s.cross(&p);
-    let rate = u.dot(&p_dot);
-    let alpha_vel_s = r * pose.jdot_qdot;
-    let p_ddot_vel = alpha_vel_s.cross(&p) + omega_s.cross(&p_dot);
-    let velocity_term = u.dot(&p_ddot_vel) + (p_dot.norm_squared() - rate * rate) / length;
-    StrokeKinematics { stroke_m: length - g.neutral_length_m, rate_m_s: rate, jacobian, velocity_term }
-}
-
-/// Strokes at a deflection (the inverse kinematics of the commands).
-pub fn strokes_from_angles(geometry: &[ActuatorGeometry; 2], q: Vector2<f64>) -> Vector2<f64> {
-    Vector2::new(
-        stroke_kinematics(&geometry[0], q, Vector2::zeros()).stroke_m,
-        stroke_kinematics(&geometry[1], q, Vector2::zeros()).stroke_m,
-    )
-}
-
-/// Deflection from the two strokes (as a controller would from its LVDTs), by
-/// Newton's method from zero deflection. `None` when the strokes are unreachable.
-pub fn angles_from_strokes(geometry: &[ActuatorGeometry; 2], strokes_m: Vector2<f64>) -> Option<Vector2<f64>> {
-    let mut q = Vector2::zeros();
-    for _ in 0..20 {
-        let k0 = stroke_kinematics(&geometry[0], q, Vector2::zeros());
-        let k1 = stroke_kinematics(&geometry[1], q, Vector2::zeros());
-        let residual = Vector2::new(k0.stroke_m, k1.stroke_m) - strokes_m;
-        if residual.amax() < 1e-13 {
-            return Some(q);
-        }
-        let jac = Matrix2::from_rows(&[k0.jacobian, k1.jacobian]);
-        q -= jac.try_inverse()? * residual;
-        if !q.iter().all(|v| v.is_finite()) {
-            return None;
-        }
-    }
-    None
-}
-
-/// The engine's gimbal and its two actuators, as the stand and the vehicle both build them.
-#[derive(Clone, Debug)]
-pub(crate) struct EngineMount {
-    pub(crate) geometry: [ActuatorGeometry; 2],
-    pub(crate) emas: [Ema; 2],
-    /// Nozzle inertia about the gimbal, nozzle axes, kg·m².
-    pub(crate) inertia: Matrix3<f64>,
-    /// Smaller of the nozzle's own inertias about the two gimbal axes, kg·m².
-    pub(crate) stop_inertia_kg_m2: f64,
-    /// The load's inertia seen along each stroke at zero deflection, kg.
-    pub(crate) load_mass_kg: [f64; 2],
-    /// Stroke kinematics at zero deflection, at rest.
-    pub(crate) neutral: [StrokeKinematics; 2],
-}
-
-impl EngineMount {
-    /// Geometry and actuators from the configuration (already validated).
-    pub(crate) fn new(stand: &StandParams, actuators: &[ActuatorParams]) -> Result<Self, ema_models::ParamError> {
-        let geometry = [
-            ActuatorGeometry::new(actuators[0].structure_attach_m, actuators[0].nozzle_attach_m),
-            ActuatorGeometry::new(actuators[1].structure_attach_m, actuators[1].nozzle_attach_m),
-        ];
-        let i = stand.nozzle.inertia_about_gimbal_kg_m2;
-        let inertia = Matrix3::from_diagonal(&Vector3::new(i[0], i[1], i[2]));
-        let zero = Vector2::zeros();
-        let mass_matrix = angular_jacobian(zero).transpose() * inertia * angular_jacobian(zero);
-        let inv =
-            mass_matrix.try_inverse().ok_or_else(|| ema_models::ParamError::new("stand.nozzle", "singular inertia"))?;
-        let neutral = [stroke_kinematics(&geometry[0], zero, zero), stroke_kinematics(&geometry[1], zero, zero)];
-        let mut emas = Vec::with_capacity(2);
-        let mut load_mass_kg = [0.0; 2];
-        for (k, (a, kin)) in actuators.iter().zip(&neutral).enumerate() {
-            // The load's inertia seen along this stroke at zero deflection: 1/(a M⁻¹ aᵀ).
-            let jac = kin.jacobian;
-            let compliance = (jac * inv * jac.transpose())[0];
-            if !(compliance.is_finite() && compliance > 0.0) {
-                return Err(ema_models::ParamError::new(
-                    format!("actuator[{k}].nozzle_attach_m"),
-                    "the actuator has no lever arm about the gimbal",
-                ));
-            }
-            load_mass_kg[k] = 1.0 / compliance;
-            emas.push(Ema::new(&a.ema, load_mass_kg[k]).map_err(|e| e.within(&format!("actuator[{k}]")))?);
-        }
-        let jac = Matrix2::from_rows(&[neutral[0].jacobian, neutral[1].jacobian]);
-        if jac.determinant().abs() < 1e-6 {
-            return Err(ema_models::ParamError::new(
-                "actuator",
-                "the two actuators cannot move pitch and yaw independently",
-            ));
-        }
-        Ok(EngineMount {
-            geometry,
-            emas: [emas[0], emas[1]],
-            inertia,
-            stop_inertia_kg_m2: mass_matrix[(0, 0)].min(mass_matrix[(1, 1)]),
-            load_mass_kg,
-            neutral,
-        })
-    }
-}
-
-/// Largest physics step that resolves the gimbal's stiffest mode, s, with the name of what
-/// sets it. Semi-implicit Euler is stable up to ω·dt = 2; we ask ω·dt ≤ 0.2, where its
-/// frequency error is below 0.2% (error ≈ (ω·dt)²/24).
-pub(crate) fn max_step_s(
-    hard_stop: &HardStopParams,
-    stop_inertia_kg_m2: f64,
-    emas: &[Ema; 2],
-    load_mass_kg: &[f64; 2],
-) -> (f64, String) {
-    const OMEGA_DT: f64 = 0.2;
-    let mut worst =
-        (OMEGA_DT / (hard_stop.stiffness_n_m_per_rad / stop_inertia_kg_m2).sqrt(), "the gimbal hard stops".to_string());
-    for (k, (ema, load_mass)) in emas.iter().zip(load_mass_kg).enumerate() {
-        let (omega, what) = ema.fastest_rate_rad_s(*load_mass);
-        if omega > 0.0 && OMEGA_DT / omega < worst.0 {
-            worst = (OMEGA_DT / omega, format!("actuator[{k}]'s {what} ({omega:.0} rad/s)"));
-        }
-    }
-    worst
-}
+use crate::gimbal::{angular_jacobian, rotation, Pose};
+use crate::mechanics::Mechanics;
+use crate::mount::{self, ActuatorMount, Multibody};
+use crate::params::{ActuatorParams, StandParams};
 
 /// The nozzle and its two actuators.
 #[derive(Clone, Debug)]
 pub struct TestStand {
-    geometry: [ActuatorGeometry; 2],
-    emas: [Ema; 2],
-    inertia: Matrix3<f64>,
+    mount: ActuatorMount,
     mass_kg: f64,
     com_body_m: Vector3<f64>,
     gravity_m_s2: Vector3<f64>,
-    hard_stop: HardStopParams,
-    /// Smaller of the nozzle's own inertias about the two gimbal axes, kg·m².
-    stop_inertia_kg_m2: f64,
-    /// The load's inertia seen along each stroke at zero deflection, kg.
-    load_mass_kg: [f64; 2],
     q: Vector2<f64>,
     qd: Vector2<f64>,
     /// Orientation terms of `(q, qd)`.
     pose: Pose,
-    kin: [StrokeKinematics; 2],
 }
 
 impl TestStand {
-    /// Build from the configuration (already validated).
+    /// Build from the parameters (already validated).
     pub fn new(stand: &StandParams, actuators: &[ActuatorParams]) -> Result<Self, ema_models::ParamError> {
-        let mount = EngineMount::new(stand, actuators)?;
+        let mount = ActuatorMount::new(stand, actuators)?;
         let zero = Vector2::zeros();
         let mut test_stand = TestStand {
-            geometry: mount.geometry,
-            emas: mount.emas,
-            inertia: mount.inertia,
+            mount,
             mass_kg: stand.nozzle.mass_kg,
             com_body_m: Vector3::new(stand.nozzle.com_offset_m, 0.0, 0.0),
             gravity_m_s2: Vector3::from(stand.gravity_m_s2),
-            hard_stop: stand.hard_stop.clone(),
-            stop_inertia_kg_m2: mount.stop_inertia_kg_m2,
-            load_mass_kg: mount.load_mass_kg,
             q: zero,
             qd: zero,
             pose: Pose::new(zero, zero),
-            kin: mount.neutral,
         };
         test_stand.reset();
         Ok(test_stand)
-    }
-
-    /// Largest physics step that resolves the stand's stiffest mode, s, with the name of
-    /// what sets it.
-    pub fn max_step_s(&self) -> (f64, String) {
-        max_step_s(&self.hard_stop, self.stop_inertia_kg_m2, &self.emas, &self.load_mass_kg)
     }
 
     /// Back to rest at zero deflection.
@@ -303,19 +60,7 @@ impl TestStand {
         self.q = Vector2::zeros();
         self.qd = Vector2::zeros();
         self.update_kinematics();
-        for k in 0..2 {
-            self.emas[k].reset_to(self.stroke_state(k));
-        }
-    }
-
-    /// The actuator geometry.
-    pub fn geometry(&self) -> &[ActuatorGeometry; 2] {
-        &self.geometry
-    }
-
-    /// Deflection `[pitch, yaw]`, rad.
-    pub fn angles_rad(&self) -> Vector2<f64> {
-        self.q
+        self.mount.reset_emas();
     }
 
     /// Deflection rates, rad/s.
@@ -323,60 +68,30 @@ impl TestStand {
         self.qd
     }
 
-    /// Measured strokes, m.
-    pub fn strokes_m(&self) -> Vector2<f64> {
-        Vector2::new(self.kin[0].stroke_m, self.kin[1].stroke_m)
-    }
-
-    /// Actuator outputs.
-    pub fn ema_outputs(&self, k: usize) -> EmaOutputs {
-        self.emas[k].outputs()
-    }
-
-    /// The actuators (read-only).
-    pub fn emas(&self) -> &[Ema; 2] {
-        &self.emas
-    }
-
-    /// Actuator `k`, to switch its torque or inject its faults.
-    pub fn ema_mut(&mut self, k: usize) -> &mut Ema {
-        &mut self.emas[k]
-    }
-
-    fn stroke_state(&self, k: usize) -> StrokeState {
-        StrokeState { stroke_m: self.kin[k].stroke_m, stroke_rate_m_s: self.kin[k].rate_m_s }
-    }
-
     fn update_kinematics(&mut self) {
         self.pose = Pose::new(self.q, self.qd);
-        for k in 0..2 {
-            self.kin[k] = stroke_kinematics_at(&self.geometry[k], &self.pose, self.qd);
-        }
+        self.mount.move_to(&self.pose, self.qd);
     }
 
     /// Mechanical energy: kinetic (nozzle and the rotors rigidly tied to it) plus
     /// gravitational potential (the hard stops' elastic energy is not included), J.
     pub fn mechanical_energy_j(&self) -> f64 {
         let w = angular_jacobian(self.q) * self.qd;
-        let mut energy = 0.5 * w.dot(&(self.inertia * w));
+        let inertia = self.mount.inertia();
+        let mut energy = 0.5 * w.dot(&(inertia * w));
+        let (emas, kin) = (self.mount.emas(), self.mount.kinematics());
         for k in 0..2 {
-            let rotor_speed = self.emas[k].ratio_rad_per_m() * self.kin[k].rate_m_s;
-            energy += 0.5 * self.emas[k].rotor_inertia_kg_m2() * rotor_speed * rotor_speed;
+            let rotor_speed = emas[k].ratio_rad_per_m() * kin[k].rate_m_s;
+            energy += 0.5 * emas[k].rotor_inertia_kg_m2() * rotor_speed * rotor_speed;
         }
         let com_stand = rotation(self.q) * self.com_body_m;
         energy - self.mass_kg * self.gravity_m_s2.dot(&com_stand)
     }
+}
 
-    /// Advance by `dt` with stroke commands `stroke_cmd_m`.
-    pub fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64) {
-        let load = [self.stroke_state(0), self.stroke_state(1)];
-        let ports =
-            [self.emas[0].drive(stroke_cmd_m[0], load[0], dt), self.emas[1].drive(stroke_cmd_m[1], load[1], dt)];
-        let stroke_accel = self.integrate(&ports, dt);
-        let load_after = [self.stroke_state(0), self.stroke_state(1)];
-        for ((ema, accel), after) in self.emas.iter_mut().zip(stroke_accel).zip(load_after) {
-            ema.complete(accel, after, dt);
-        }
+impl Multibody for TestStand {
+    fn actuator_mount(&mut self) -> &mut ActuatorMount {
+        &mut self.mount
     }
 
     /// The multibody step for given actuator ports; returns the stroke accelerations.
@@ -384,29 +99,45 @@ impl TestStand {
         // Pose of the current (q, q̇): update_kinematics ran after they last changed.
         let Pose { r, jw, jdot_qdot } = self.pose;
         let w = jw * self.qd;
+        let inertia = self.mount.inertia();
         let gravity_torque = self.com_body_m.cross(&(r.transpose() * (self.gravity_m_s2 * self.mass_kg)));
-        let gyro = self.inertia * jdot_qdot + w.cross(&(self.inertia * w));
-        let mut mass = jw.transpose() * self.inertia * jw;
-        let stops = Vector2::new(
-            hard_stop_torque(&self.hard_stop, self.q[0], self.qd[0]),
-            hard_stop_torque(&self.hard_stop, self.q[1], self.qd[1]),
-        );
+        let gyro = inertia * jdot_qdot + w.cross(&(inertia * w));
+        let mut mass = jw.transpose() * inertia * jw;
+        let stops = self.mount.hard_stop_torques(self.q, self.qd);
         let mut force = jw.transpose() * (gravity_torque - gyro) + stops;
-        for (kin, port) in self.kin.iter().zip(ports) {
+        let kin = self.mount.kinematics();
+        for (kin, port) in kin.iter().zip(ports) {
             let a = kin.jacobian;
             mass += a.transpose() * a * port.rigid_mass_kg;
             force += a.transpose() * (port.force_n - port.rigid_mass_kg * kin.velocity_term);
         }
         // The mass matrix is symmetric positive definite; a 2×2 inverse cannot fail for it.
         let qdd = mass.try_inverse().map_or(Vector2::zeros(), |inv| inv * force);
-        let stroke_accel = [
-            (self.kin[0].jacobian * qdd)[0] + self.kin[0].velocity_term,
-            (self.kin[1].jacobian * qdd)[0] + self.kin[1].velocity_term,
-        ];
+        let stroke_accel =
+            [(kin[0].jacobian * qdd)[0] + kin[0].velocity_term, (kin[1].jacobian * qdd)[0] + kin[1].velocity_term];
         self.qd += qdd * dt;
         self.q += self.qd * dt;
         self.update_kinematics();
         stroke_accel
+    }
+}
+
+impl Mechanics for TestStand {
+    fn mount(&self) -> &ActuatorMount {
+        &self.mount
+    }
+
+    fn mount_mut(&mut self) -> &mut ActuatorMount {
+        &mut self.mount
+    }
+
+    fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64) {
+        mount::step(self, stroke_cmd_m, dt);
+    }
+
+    /// Deflection `[pitch, yaw]`, rad.
+    fn angles_rad(&self) -> Vector2<f64> {
+        self.q
     }
 }
 
@@ -417,70 +148,6 @@ mod tests {
     fn default_stand() -> TestStand {
         let c = crate::shipped::load("callisto.toml");
         TestStand::new(&c.stand, &c.actuators()).unwrap()
-    }
-
-    fn grid() -> impl Iterator<Item = Vector2<f64>> {
-        (-6..=6).flat_map(|p| (-6..=6).map(move |y| Vector2::new(f64::from(p).to_radians(), f64::from(y).to_radians())))
-    }
-
-    /// The multiplied-out rotation is nalgebra's `Ry(pitch)·Rz(yaw)` from axis angles.
-    #[test]
-    fn the_pose_rotation_is_pitch_about_y_then_yaw_about_z() {
-        use nalgebra::{Rotation3, Vector3 as V3};
-        for q in grid() {
-            let expected =
-                Rotation3::from_axis_angle(&V3::y_axis(), q[0]) * Rotation3::from_axis_angle(&V3::z_axis(), q[1]);
-            assert!((rotation(q) - expected.matrix()).abs().max() < 1e-15, "{q:?}");
-        }
-    }
-
-    #[test]
-    fn angles_and_strokes_round_trip_over_the_gimbal_range() {
-        let stand = default_stand();
-        for q in grid() {
-            let strokes = strokes_from_angles(stand.geometry(), q);
-            let back = angles_from_strokes(stand.geometry(), strokes).unwrap();
-            assert!((back - q).amax() < 1e-11, "{q} -> {strokes} -> {back}");
-        }
-    }
-
-    /// Zero deflection, default geometry: EMA1 along x at z = 0.45 m from the gimbal
-    /// moves pitch with a 0.45 m lever arm; EMA2 at y = -0.45 m moves yaw likewise.
-    #[test]
-    fn lever_arms_at_neutral_are_the_attach_offsets() {
-        let stand = default_stand();
-        let a1 = stroke_kinematics(&stand.geometry()[0], Vector2::zeros(), Vector2::zeros()).jacobian;
-        let a2 = stroke_kinematics(&stand.geometry()[1], Vector2::zeros(), Vector2::zeros()).jacobian;
-        assert!((a1[0] - 0.45).abs() < 1e-12 && a1[1].abs() < 1e-12, "{a1}");
-        assert!(a2[0].abs() < 1e-12 && (a2[1] - 0.45).abs() < 1e-12, "{a2}");
-    }
-
-    #[test]
-    fn stroke_jacobian_and_velocity_term_match_finite_differences() {
-        let stand = default_stand();
-        let h = 1e-6;
-        for g in stand.geometry() {
-            for q in grid().step_by(7) {
-                let qd = Vector2::new(0.3, -0.2);
-                let qdd = Vector2::new(1.5, 2.0);
-                let k = stroke_kinematics(g, q, qd);
-                let length = |q: Vector2<f64>| stroke_kinematics(g, q, Vector2::zeros()).stroke_m;
-                for j in 0..2 {
-                    let mut e = Vector2::zeros();
-                    e[j] = h;
-                    let fd = (length(q + e) - length(q - e)) / (2.0 * h);
-                    assert!((fd - k.jacobian[j]).abs() < 1e-8, "dL/dq{j}: {fd} vs {}", k.jacobian[j]);
-                }
-                // L along q(t) = q + qd t + qdd t²/2: L̈(0) by central differences.
-                let path = |t: f64| length(q + qd * t + qdd * (0.5 * t * t));
-                let dt = 1e-4;
-                let l_ddot = (path(dt) - 2.0 * path(0.0) + path(-dt)) / (dt * dt);
-                let l_dot = (path(dt) - path(-dt)) / (2.0 * dt);
-                assert!((l_dot - k.rate_m_s).abs() < 1e-8, "{l_dot} vs {}", k.rate_m_s);
-                let predicted = (k.jacobian * qdd)[0] + k.velocity_term;
-                assert!((l_ddot - predicted).abs() < 1e-5, "{l_ddot} vs {predicted}");
-            }
-        }
     }
 
     /// Unpowered actuators (zero torque, rotors still tied to the strokes): the nozzle is
@@ -543,6 +210,8 @@ mod tests {
 #[cfg(test)]
 mod hard_stop_tests {
     use super::*;
+    use crate::gimbal::hard_stop_torque;
+    use crate::params::HardStopParams;
 
     fn stop(damping: f64) -> HardStopParams {
         HardStopParams { angle_deg: 7.0, stiffness_n_m_per_rad: 2.0e6, damping_n_m_s_per_rad: damping }

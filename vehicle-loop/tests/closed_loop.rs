@@ -14,7 +14,9 @@
 use std::f64::consts::{FRAC_1_SQRT_2, TAU};
 
 use nalgebra::{Complex, Vector2, Vector3};
-use vehicle_loop::stand::{strokes_from_angles, TestStand};
+use vehicle_loop::gimbal::strokes_from_angles;
+use vehicle_loop::mechanics::Mechanics;
+use vehicle_loop::stand::TestStand;
 
 mod shipped;
 use shipped::Shipped;

@@ -7,7 +7,8 @@ use std::f64::consts::PI;
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 use vehicle_loop::params::{VehicleMode, VehicleParams};
-use vehicle_loop::stand::strokes_from_angles;
+use vehicle_loop::gimbal::strokes_from_angles;
+use vehicle_loop::mechanics::Mechanics;
 use vehicle_loop::vehicle::Vehicle;
 
 const DT: f64 = 1e-4;

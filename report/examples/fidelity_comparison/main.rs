@@ -25,7 +25,9 @@ use ema_models::TransmissionParams;
 use linear_tf::LinearActuator;
 use nalgebra::Vector2;
 use plotters::prelude::*;
-use vehicle_loop::stand::{strokes_from_angles, TestStand};
+use vehicle_loop::gimbal::strokes_from_angles;
+use vehicle_loop::mechanics::Mechanics;
+use vehicle_loop::stand::TestStand;
 
 /// Length of the profile, s.
 const DURATION_S: f64 = 8.0;

@@ -29,7 +29,8 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector2, Vector3};
 use plotters::prelude::*;
 use vehicle_loop::params::{StandParams, VehicleParams};
 use vehicle_loop::slosh::cylinder_slosh;
-use vehicle_loop::stand::strokes_from_angles;
+use vehicle_loop::gimbal::strokes_from_angles;
+use vehicle_loop::mechanics::Mechanics;
 use vehicle_loop::vehicle::{MassProperties, Vehicle, VehicleOutputs};
 
 const DURATION_S: f64 = 18.0;
