@@ -17,6 +17,7 @@ use crate::params::HardStopParams;
 /// A one-sided contact at ±`angle_rad`: beyond the stop a spring-damper pushes back;
 /// the damping part is limited by the spring part so the contact never pulls
 /// (Modelica `ElastoGap`). Returns the generalized torque, N·m.
+#[inline]
 pub fn hard_stop_torque(stop: &HardStopParams, angle_rad: f64, rate_rad_s: f64) -> f64 {
     let limit = stop.angle_deg.to_radians();
     let penetration = angle_rad.abs() - limit;
@@ -55,11 +56,13 @@ impl ActuatorGeometry {
 }
 
 /// Rotation of the nozzle, `Ry(pitch)·Rz(yaw)`.
+#[inline]
 pub fn rotation(q: Vector2<f64>) -> Matrix3<f64> {
     Pose::new(q, Vector2::zeros()).r
 }
 
 /// `Jω(q)`: body angular velocity per coordinate rate.
+#[inline]
 pub(crate) fn angular_jacobian(q: Vector2<f64>) -> Matrix3x2<f64> {
     Pose::new(q, Vector2::zeros()).jw
 }
@@ -78,6 +81,7 @@ pub(crate) struct Pose {
 }
 
 impl Pose {
+    #[inline]
     pub(crate) fn new(q: Vector2<f64>, qd: Vector2<f64>) -> Self {
         let (sp, cp) = q[0].sin_cos();
         let (sy, cy) = q[1].sin_cos();
@@ -104,10 +108,12 @@ pub(crate) struct StrokeKinematics {
     pub(crate) velocity_term: f64,
 }
 
+#[inline]
 pub(crate) fn stroke_kinematics(g: &ActuatorGeometry, q: Vector2<f64>, qd: Vector2<f64>) -> StrokeKinematics {
     stroke_kinematics_at(g, &Pose::new(q, qd), qd)
 }
 
+#[inline]
 pub(crate) fn stroke_kinematics_at(g: &ActuatorGeometry, pose: &Pose, qd: Vector2<f64>) -> StrokeKinematics {
     let (r, jw) = (pose.r, pose.jw);
     let p = r * g.nozzle_attach_m; // attach point on the nozzle, stand axes

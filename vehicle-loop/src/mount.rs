@@ -41,6 +41,7 @@ pub(crate) trait Multibody {
 
 /// One substep of the actuators and what they move, with stroke commands `stroke_cmd_m`:
 /// drive both actuators, integrate the multibody, complete both actuators.
+#[inline]
 pub(crate) fn step<M: Multibody>(body: &mut M, stroke_cmd_m: Vector2<f64>, dt: f64) {
     let mount = body.actuator_mount();
     let load = [mount.stroke_state(0), mount.stroke_state(1)];
@@ -104,11 +105,13 @@ impl ActuatorMount {
     }
 
     /// Measured strokes, m.
+    #[inline]
     pub fn strokes_m(&self) -> Vector2<f64> {
         Vector2::new(self.kin[0].stroke_m, self.kin[1].stroke_m)
     }
 
     /// Actuator outputs.
+    #[inline]
     pub fn ema_outputs(&self, k: usize) -> EmaOutputs {
         self.emas[k].outputs()
     }
@@ -143,21 +146,25 @@ impl ActuatorMount {
     }
 
     /// Nozzle inertia about the gimbal, nozzle axes, kg·m².
+    #[inline]
     pub(crate) fn inertia(&self) -> Matrix3<f64> {
         self.inertia
     }
 
     /// Stroke kinematics of the current gimbal state.
+    #[inline]
     pub(crate) fn kinematics(&self) -> &[StrokeKinematics; 2] {
         &self.kin
     }
 
     /// Hard-stop torques on the two gimbal angles at `q`, `qd`, N·m.
+    #[inline]
     pub(crate) fn hard_stop_torques(&self, q: Vector2<f64>, qd: Vector2<f64>) -> Vector2<f64> {
         Vector2::new(hard_stop_torque(&self.hard_stop, q[0], qd[0]), hard_stop_torque(&self.hard_stop, q[1], qd[1]))
     }
 
     /// The gimbal moved to `pose` at rates `qd`: the strokes follow.
+    #[inline]
     pub(crate) fn move_to(&mut self, pose: &Pose, qd: Vector2<f64>) {
         for k in 0..2 {
             self.kin[k] = stroke_kinematics_at(&self.geometry[k], pose, qd);
@@ -172,6 +179,7 @@ impl ActuatorMount {
         }
     }
 
+    #[inline]
     fn stroke_state(&self, k: usize) -> StrokeState {
         StrokeState { stroke_m: self.kin[k].stroke_m, stroke_rate_m_s: self.kin[k].rate_m_s }
     }

@@ -73,6 +73,7 @@ const MAX_CHILDREN: usize = 1 + MAX_TANKS * MAX_MODES;
 pub const G0_M_S2: f64 = 9.80665;
 
 /// `R_SB = R_BS = diag(−1, 1, −1)`: structure axes from body axes and back.
+#[inline]
 fn s_from_b(v: Vector3<f64>) -> Vector3<f64> {
     Vector3::new(-v[0], v[1], -v[2])
 }
@@ -385,6 +386,7 @@ impl Mechanics for Vehicle {
 }
 
 /// `m·(|r|²·1 − r·rᵀ)`: a point mass's inertia about the origin.
+#[inline]
 fn point_inertia(m: f64, r: &Vector3<f64>) -> Matrix3<f64> {
     (Matrix3::identity() * r.norm_squared() - r * r.transpose()) * m
 }
