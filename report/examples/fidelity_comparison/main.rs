@@ -26,7 +26,9 @@ use linear_tf::LinearActuator;
 use nalgebra::Vector2;
 use report::figures::decimate;
 use report::plot::{self, Chart, Legend, Line, RGBColor, Style, YAxis, BLACK, PALETTE};
-use vehicle_loop::stand::{strokes_from_angles, TestStand};
+use vehicle_loop::gimbal::strokes_from_angles;
+use vehicle_loop::mechanics::Mechanics;
+use vehicle_loop::stand::TestStand;
 
 /// Length of the profile, s.
 const DURATION_S: f64 = 8.0;
