@@ -7,11 +7,11 @@
 //! actual force.
 
 use crate::controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
-use crate::motor::{Motor, MotorModel, Phase, ShaftState};
+use crate::motor::{MotorModel, Phase};
 use crate::params::{EmaParams, ParamError};
-use crate::pde::{DriveOutput, PdeModel, PowerDrive};
-use crate::transmission::{Coupling, Transmission, TransmissionModel};
-use crate::{LoadPort, StrokeState};
+use crate::pde::PdeModel;
+use crate::ports::{Coupling, DriveOutput, LoadPort, Motor, PowerDrive, ShaftState, StrokeState, Transmission};
+use crate::transmission::TransmissionModel;
 
 /// What an actuator reports after a step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

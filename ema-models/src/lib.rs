@@ -16,46 +16,22 @@
 pub mod controller;
 pub mod dq;
 pub mod ema;
+pub mod foc;
 pub mod motor;
 pub mod params;
 pub mod pde;
+pub mod ports;
 pub mod pwm;
 pub mod sensor;
 pub mod transmission;
 
 pub use controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
 pub use ema::{Ema, EmaOutputs, LineFaults};
-pub use motor::{Motor, MotorModel, MotorOutput, Phase, ShaftState};
+pub use motor::{MotorModel, Phase};
 pub use params::{ControllerParams, EmaParams, MotorParams, ParamError, PdeParams, TransmissionParams};
-pub use pde::{DriveOutput, PdeModel, PowerDrive};
-pub use transmission::{Transmission, TransmissionModel};
-
-/// Motion of the actuator's load side: pin-to-pin stroke (relative to its length at
-/// zero deflection) and its rate.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct StrokeState {
-    /// Stroke, m (positive = extended).
-    pub stroke_m: f64,
-    /// Stroke rate, m/s.
-    pub stroke_rate_m_s: f64,
-}
-
-/// The force an actuator applies to its load along its line (positive pushing),
-/// affine in the load's stroke acceleration `a`: `F = force_n - rigid_mass_kg * a`.
-/// `rigid_mass_kg` is the inertia rigidly tied to the stroke (for a rigid screw,
-/// the rotor inertia reflected through the lead), which the load's solver adds to
-/// its mass matrix.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct LoadPort {
-    /// Force at zero stroke acceleration, N.
-    pub force_n: f64,
-    /// Mass rigidly attached to the stroke, kg.
-    pub rigid_mass_kg: f64,
-}
-
-impl LoadPort {
-    /// The force for a given stroke acceleration.
-    pub fn force_at(&self, stroke_accel_m_s2: f64) -> f64 {
-        self.force_n - self.rigid_mass_kg * stroke_accel_m_s2
-    }
-}
+pub use pde::PdeModel;
+pub use ports::{
+    Coupling, DriveOutput, LoadPort, Motor, MotorFeedback, MotorOutput, PowerDrive, ShaftState, StrokeState,
+    Transmission,
+};
+pub use transmission::TransmissionModel;

@@ -36,7 +36,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dq::{abc_to_dq_at, dq_to_abc_at};
 use crate::params::{MotorLossParams, MotorParams};
-use crate::pde::DriveOutput;
+use crate::ports::{DriveOutput, Motor, MotorFeedback, MotorOutput, ShaftState};
 
 const SQRT3: f64 = 1.732_050_807_568_877_2;
 
@@ -87,65 +87,6 @@ impl Phase {
     fn loop_voltage(self, volts: [f64; 3]) -> f64 {
         let x = self.index();
         volts[(x + 1) % 3] - volts[(x + 2) % 3]
-    }
-}
-
-/// Rotor motion.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct ShaftState {
-    /// Rotor angle, rad.
-    pub angle_rad: f64,
-    /// Rotor speed, rad/s.
-    pub speed_rad_s: f64,
-}
-
-/// What the motor produces in one step.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct MotorOutput {
-    /// Electromagnetic torque on the rotor, N·m.
-    pub torque_n_m: f64,
-    /// Electrical power drawn, W (for level 1, the mechanical power τ·ω).
-    pub electrical_power_w: f64,
-    /// Copper loss, W.
-    pub copper_loss_w: f64,
-    /// Friction, core and magnet losses (level 3), W.
-    pub iron_friction_magnet_loss_w: f64,
-    /// Energy a fault dissipated when it switched this step, as a mean power over the step,
-    /// W: the magnetic energy of the current an opening phase interrupts (it goes into the
-    /// arc of the opening contact). Zero in every other step.
-    pub fault_loss_w: f64,
-    /// Phase currents, A (zero for level 1).
-    pub phase_currents_a: [f64; 3],
-}
-
-/// What the drive's sensors read from the motor: phase currents and rotor position.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct MotorFeedback {
-    /// Phase currents, A.
-    pub phase_currents_a: [f64; 3],
-    /// Rotor (mechanical) angle, rad.
-    pub rotor_angle_rad: f64,
-    /// Rotor speed, rad/s.
-    pub rotor_speed_rad_s: f64,
-}
-
-/// A motor: drive feed and shaft motion in, electromagnetic torque out.
-pub trait Motor {
-    /// One step of length `dt` (s).
-    fn step(&mut self, feed: DriveOutput, shaft: ShaftState, dt: f64) -> MotorOutput;
-    /// Rotor inertia, kg·m².
-    fn rotor_inertia_kg_m2(&self) -> f64;
-    /// What current and position sensors read now.
-    fn feedback(&self, shaft: ShaftState) -> MotorFeedback {
-        MotorFeedback {
-            phase_currents_a: [0.0; 3],
-            rotor_angle_rad: shaft.angle_rad,
-            rotor_speed_rad_s: shaft.speed_rad_s,
-        }
-    }
-    /// Energy stored in the motor: the windings' magnetic energy and the cogging potential, J.
-    fn stored_energy_j(&self, _shaft: ShaftState) -> f64 {
-        0.0
     }
 }
 
@@ -948,7 +889,8 @@ pub(crate) mod tests {
     #[test]
     fn with_a_phase_open_a_constant_torque_demand_ripples_at_twice_the_electrical_frequency() {
         use crate::params::PdeParams;
-        use crate::pde::{FieldOrientedDrive, PowerDrive};
+        use crate::foc::FieldOrientedDrive;
+        use crate::ports::PowerDrive;
         let pde = PdeParams {
             level: 3,
             current_loop_bandwidth_rad_s: Some(2000.0),

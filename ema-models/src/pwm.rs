@@ -27,9 +27,9 @@
 //!   period are not given dead time.
 
 use crate::dq::dq_to_abc;
-use crate::motor::MotorFeedback;
+use crate::foc::FieldOrientedDrive;
 use crate::params::{MotorParams, PdeParams};
-use crate::pde::{DriveOutput, FieldOrientedDrive, PowerDrive};
+use crate::ports::{DriveOutput, MotorFeedback, PowerDrive};
 
 /// Overlap of the intervals `[a0, a1]` and `[b0, b1]`, s.
 fn overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {
@@ -187,7 +187,8 @@ impl PowerDrive for PwmInverterDrive {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::motor::{Motor, PmsmDq, ShaftState};
+    use crate::motor::PmsmDq;
+    use crate::ports::{Motor, ShaftState};
     use std::f64::consts::{PI, TAU};
 
     const VDC: f64 = 270.0;

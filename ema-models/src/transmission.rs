@@ -28,58 +28,8 @@
 
 use std::f64::consts::TAU;
 
-use crate::motor::ShaftState;
 use crate::params::TransmissionParams;
-use crate::{LoadPort, StrokeState};
-
-/// What the transmission does to both of its sides over one step (from the start-of-step state).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Coupling {
-    /// Force on the load.
-    pub port: LoadPort,
-    /// Torque the screw loads the rotor with (opposing it when it drives), N·m. Zero for a rigid
-    /// screw, whose reaction is in the load's reflected mass.
-    pub rotor_load_torque_n_m: f64,
-    /// Power dissipated in the transmission (efficiency, damping, friction), W.
-    pub loss_power_w: f64,
-}
-
-/// A transmission between the motor shaft and the load's stroke.
-pub trait Transmission {
-    /// Forces on both sides for the start-of-step state.
-    fn couple(&self, motor_torque_n_m: f64, rotor_inertia_kg_m2: f64, shaft: ShaftState, load: StrokeState)
-        -> Coupling;
-    /// The rotor's motion at the end of the step, once the load's is known.
-    fn advance(
-        &mut self,
-        coupling: &Coupling,
-        motor_torque_n_m: f64,
-        rotor_inertia_kg_m2: f64,
-        shaft: ShaftState,
-        load_after: StrokeState,
-        dt: f64,
-    ) -> ShaftState;
-    /// Motor rad per m of stroke.
-    fn ratio_rad_per_m(&self) -> f64;
-    /// Elastic energy stored in the transmission, J.
-    fn stored_energy_j(&self, _shaft: ShaftState, _load: StrokeState) -> f64 {
-        0.0
-    }
-    /// Energy dissipated by the last [`Transmission::advance`] beyond the coupling's loss
-    /// power (a stick event's kinetic energy), J.
-    fn last_step_extra_loss_j(&self) -> f64 {
-        0.0
-    }
-    /// Mass that moves rigidly with the stroke besides any reflected rotor inertia, kg.
-    fn load_side_mass_kg(&self) -> f64 {
-        0.0
-    }
-    /// Highest natural frequency the transmission adds for a rotor of inertia `j` and a load
-    /// of mass `m` along the stroke, rad/s (0 for a rigid screw).
-    fn highest_frequency_rad_s(&self, _rotor_inertia_kg_m2: f64, _load_mass_kg: f64) -> f64 {
-        0.0
-    }
-}
+use crate::ports::{Coupling, LoadPort, ShaftState, StrokeState, Transmission};
 
 /// Level 1: a rigid, lossless screw.
 #[derive(Clone, Copy, Debug)]
