@@ -1,16 +1,20 @@
 //! One actuator: controller → power drive → motor → transmission → load.
 //!
 //! Each physics step is two calls, because the load is solved elsewhere:
-//! [`Ema::drive`] runs the controller, drive and motor on the measured load motion
-//! and returns the [`LoadPort`]; once the load's solver knows the stroke
-//! acceleration and the new motion, [`Ema::complete`] updates the shaft and the
-//! actual force.
+//! [`Ema::drive`] takes the step's one [`EmaInput`] (what drives the actuator, whether
+//! its torque is enabled, the injected line faults), runs the controller, drive and
+//! motor on the measured load motion and returns the [`LoadPort`]; once the load's
+//! solver knows the stroke acceleration and the new motion, [`Ema::complete`] updates
+//! the shaft and the actual force. The input has one owner, the caller; the edges that
+//! matter (torque re-enabled, a fault switched) are detected here against the last input.
 
 use crate::controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
 use crate::motor::{MotorModel, Phase};
 use crate::params::{EmaParams, ParamError};
 use crate::pde::PdeModel;
-use crate::ports::{Coupling, DriveOutput, LoadPort, Motor, PowerDrive, ShaftState, StrokeState, Transmission};
+use crate::ports::{
+    Coupling, DriveOutput, LoadPort, Motor, MotorLosses, PowerDrive, ShaftState, StrokeState, Transmission,
+};
 use crate::transmission::TransmissionModel;
 
 /// What an actuator reports after a step.
@@ -42,8 +46,11 @@ pub struct EmaOutputs {
     /// Power dissipated in the transmission, W.
     pub transmission_loss_w: f64,
     /// Motor losses: copper, at level 3 also core, friction and magnet losses, and in the
-    /// step an opening phase interrupts a current, that current's magnetic energy, W.
+    /// step an opening phase interrupts a current, that current's magnetic energy, W
+    /// (`motor_losses.total_w`).
     pub motor_loss_w: f64,
+    /// The motor's losses by name, W.
+    pub motor_losses: MotorLosses,
     /// A controller limit was active.
     pub limited: bool,
 }
@@ -58,29 +65,58 @@ pub struct Ema {
     shaft: ShaftState,
     coupling: Coupling,
     out: EmaOutputs,
-    /// Off: the controller is bypassed and the drive is asked for zero torque (a safe
-    /// action, or a board that has disabled its bridge).
+    /// The last input's torque enable: a rising edge restarts the controller.
     torque_enabled: bool,
-    /// Injected faults acting in the actuator line.
+    /// The last input's line faults: the screw's play and the motor's open phase are
+    /// switched only when they change.
     faults: LineFaults,
     /// The load's inertia along the stroke the actuator was built for, kg.
     load_mass_kg: f64,
-    /// A torque demand from outside (a real EMA controller board at the `ema_controller`
-    /// cut point) replacing the simulated controller's, N·m.
-    external_torque_demand: Option<f64>,
-    /// Rotor-frame voltages `[v_d, v_q]` from outside (a board at the `drive_voltage` cut
-    /// point, running its own current loops), applied to a dq motor through an ideal
-    /// inverter in place of the simulated controller and drive, V.
-    external_voltage_demand: Option<ExternalVoltage>,
 }
 
-/// Voltages a board applies at the `drive_voltage` cut point.
+/// What drives the actuator this step: exactly one source.
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum ExternalVoltage {
-    /// Rotor-frame d and q voltages, V (turned into phase voltages at each step's angle).
-    Dq([f64; 2]),
-    /// Phase voltages a, b, c, V.
-    Phase([f64; 3]),
+pub enum EmaDemand {
+    /// The simulated EMA controller closes its loops on this stroke command, m.
+    Stroke {
+        /// Stroke command, m.
+        stroke_m: f64,
+    },
+    /// A board's motor torque demand (controller bypassed), N·m.
+    MotorTorque {
+        /// Torque demand, N·m.
+        torque_n_m: f64,
+    },
+    /// A board's rotor-frame voltages (controller and drive bypassed; dq motors only), V.
+    VoltageDq {
+        /// `[v_d, v_q]`, V (turned into phase voltages at each step's rotor angle).
+        volts_dq: [f64; 2],
+    },
+    /// A board's phase voltages a, b, c (controller and drive bypassed; dq motors only), V.
+    VoltageAbc {
+        /// `[v_a, v_b, v_c]`, V, held as given over the step.
+        volts_abc: [f64; 3],
+    },
+}
+
+/// Everything that commands an actuator for one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EmaInput {
+    /// What drives it.
+    pub demand: EmaDemand,
+    /// Off: the controller is bypassed and the drive is asked for zero torque (a safe
+    /// action, or a board that has disabled its bridge); on again, the controller restarts
+    /// with an empty integrator.
+    pub torque_enabled: bool,
+    /// Injected faults acting in the actuator line.
+    pub line_faults: LineFaults,
+}
+
+impl EmaInput {
+    /// A stroke command to the simulated controller, torque enabled, no faults.
+    pub fn stroke(stroke_m: f64) -> Self {
+        EmaInput { demand: EmaDemand::Stroke { stroke_m }, torque_enabled: true, line_faults: LineFaults::default() }
+    }
 }
 
 /// Faults injected in the actuator line (a bench's fault insertion, not wear physics):
@@ -130,22 +166,7 @@ impl Ema {
             torque_enabled: true,
             faults: LineFaults::default(),
             load_mass_kg: load_mass_at_stroke_kg,
-            external_torque_demand: None,
-            external_voltage_demand: None,
         })
-    }
-
-    /// Take the motor's dq voltages from outside (`Some`: controller and drive bypassed; only
-    /// for a dq motor, levels 2–3, whose pole pairs turn them into phase voltages at the rotor
-    /// angle of each step).
-    pub fn set_external_voltage_demand(&mut self, volts_dq: Option<[f64; 2]>) {
-        self.external_voltage_demand = volts_dq.map(ExternalVoltage::Dq);
-    }
-
-    /// Take the motor's phase voltages a, b, c from outside, held as given over the period
-    /// (`Some`: controller and drive bypassed; levels 2–3 only).
-    pub fn set_external_phase_voltage_demand(&mut self, volts_abc: Option<[f64; 3]>) {
-        self.external_voltage_demand = volts_abc.map(ExternalVoltage::Phase);
     }
 
     /// Whether the motor has windings to take voltages (levels 2–3).
@@ -153,14 +174,19 @@ impl Ema {
         self.motor.pole_pairs().is_some()
     }
 
-    /// Take the motor torque demand from outside (`Some`: the simulated controller is
-    /// bypassed; the drive, motor and screw still run), or from the simulated controller.
-    pub fn set_external_torque_demand(&mut self, demand_n_m: Option<f64>) {
-        self.external_torque_demand = demand_n_m;
+    /// The line faults of the last input.
+    pub fn line_faults(&self) -> LineFaults {
+        self.faults
     }
 
-    /// Set the injected line faults (none by default).
-    pub fn set_line_faults(&mut self, faults: LineFaults) {
+    /// Act on what changed since the last input: a torque re-enabled restarts the
+    /// controller with an empty integrator; a changed play or open phase is switched.
+    fn take_switches(&mut self, input: &EmaInput) {
+        if input.torque_enabled && !self.torque_enabled {
+            self.controller.reset();
+        }
+        self.torque_enabled = input.torque_enabled;
+        let faults = input.line_faults;
         if faults.extra_backlash_m != self.faults.extra_backlash_m {
             self.transmission.set_extra_backlash(faults.extra_backlash_m);
         }
@@ -170,21 +196,7 @@ impl Ema {
         self.faults = faults;
     }
 
-    /// The injected line faults.
-    pub fn line_faults(&self) -> LineFaults {
-        self.faults
-    }
-
-    /// Enable or disable the torque. Disabled, the drive is asked for zero torque; enabled
-    /// again, the controller restarts with an empty integrator.
-    pub fn set_torque_enabled(&mut self, on: bool) {
-        if on && !self.torque_enabled {
-            self.controller.reset();
-        }
-        self.torque_enabled = on;
-    }
-
-    /// Whether the torque is enabled.
+    /// Whether the last input enabled the torque.
     pub fn torque_enabled(&self) -> bool {
         self.torque_enabled
     }
@@ -215,34 +227,42 @@ impl Ema {
         self.out.motor_speed_rad_s = self.shaft.speed_rad_s;
     }
 
-    /// First half of a step: control, drive and motor on the measured load motion.
-    pub fn drive(&mut self, stroke_cmd_m: f64, load: StrokeState, dt: f64) -> LoadPort {
-        let voltage_fed = self.external_voltage_demand.is_some() && self.motor.pole_pairs().is_some();
-        let control = if voltage_fed {
-            ControllerOutput { torque_demand_n_m: 0.0, speed_ref_rad_s: 0.0, limited: false }
-        } else if let (true, Some(demand)) = (self.torque_enabled, self.external_torque_demand) {
-            ControllerOutput { torque_demand_n_m: demand, speed_ref_rad_s: 0.0, limited: false }
-        } else if self.torque_enabled {
-            self.controller.step(
-                ControllerInput { stroke_cmd_m, stroke_m: load.stroke_m, motor_speed_rad_s: self.shaft.speed_rad_s },
+    /// First half of a step: control, drive and motor on the measured load motion, driven
+    /// by `input`. A voltage demand on a torque-source motor (no windings to take it, which
+    /// configurations refuse) asks the drive for zero torque. While the controller is
+    /// bypassed, `stroke_cmd_m` keeps reporting the last stroke command.
+    pub fn drive(&mut self, input: &EmaInput, load: StrokeState, dt: f64) -> LoadPort {
+        self.take_switches(input);
+        let pole_pairs = self.motor.pole_pairs();
+        let idle = ControllerOutput { torque_demand_n_m: 0.0, speed_ref_rad_s: 0.0, limited: false };
+        if let EmaDemand::Stroke { stroke_m } = input.demand {
+            self.out.stroke_cmd_m = stroke_m;
+        }
+        let control = match input.demand {
+            _ if !self.torque_enabled => idle,
+            EmaDemand::Stroke { stroke_m } => self.controller.step(
+                ControllerInput {
+                    stroke_cmd_m: stroke_m,
+                    stroke_m: load.stroke_m,
+                    motor_speed_rad_s: self.shaft.speed_rad_s,
+                },
                 dt,
-            )
-        } else {
-            ControllerOutput { torque_demand_n_m: 0.0, speed_ref_rad_s: 0.0, limited: false }
-        };
-        let feed = match (self.torque_enabled, self.external_voltage_demand, self.motor.pole_pairs()) {
-            _ if self.faults.winding_short && self.motor.pole_pairs().is_some() => {
-                DriveOutput::PhaseVoltages { volts: [0.0; 3] }
+            ),
+            EmaDemand::MotorTorque { torque_n_m } => {
+                ControllerOutput { torque_demand_n_m: torque_n_m, speed_ref_rad_s: 0.0, limited: false }
             }
-            (true, Some(ExternalVoltage::Dq(v)), Some(pole_pairs)) => DriveOutput::PhaseVoltages {
-                volts: crate::dq::dq_to_abc_at(v, (pole_pairs * self.shaft.angle_rad).sin_cos()),
+            EmaDemand::VoltageDq { .. } | EmaDemand::VoltageAbc { .. } => idle,
+        };
+        let feed = match (self.torque_enabled, input.demand, pole_pairs) {
+            _ if self.faults.winding_short && pole_pairs.is_some() => DriveOutput::PhaseVoltages { volts: [0.0; 3] },
+            (true, EmaDemand::VoltageDq { volts_dq }, Some(pole_pairs)) => DriveOutput::PhaseVoltages {
+                volts: crate::dq::dq_to_abc_at(volts_dq, (pole_pairs * self.shaft.angle_rad).sin_cos()),
             },
-            (true, Some(ExternalVoltage::Phase(volts)), Some(_)) => DriveOutput::PhaseVoltages { volts },
+            (true, EmaDemand::VoltageAbc { volts_abc }, Some(_)) => DriveOutput::PhaseVoltages { volts: volts_abc },
             _ => self.pde.step(control.torque_demand_n_m, self.motor.feedback(self.shaft), dt),
         };
         let motor = self.motor.step(feed, self.shaft, dt);
         self.coupling = self.transmission.couple(motor.torque_n_m, self.motor.rotor_inertia_kg_m2(), self.shaft, load);
-        self.out.stroke_cmd_m = stroke_cmd_m;
         self.out.torque_demand_n_m = control.torque_demand_n_m;
         self.out.motor_torque_n_m = motor.torque_n_m;
         // Amplitude-invariant: a balanced set of amplitude A has Σ i² = 1.5·A².
@@ -250,7 +270,8 @@ impl Ema {
         self.out.phase_currents_a = i;
         self.out.motor_current_a = ((i[0] * i[0] + i[1] * i[1] + i[2] * i[2]) / 1.5).sqrt();
         self.out.electrical_power_w = motor.electrical_power_w;
-        self.out.motor_loss_w = motor.copper_loss_w + motor.iron_friction_magnet_loss_w + motor.fault_loss_w;
+        self.out.motor_losses = motor.losses;
+        self.out.motor_loss_w = motor.losses.total_w;
         self.out.limited = control.limited;
         self.out.transmission_loss_w = self.coupling.loss_power_w;
         self.apply_line_faults(load, dt);
@@ -322,7 +343,25 @@ impl Ema {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::{ControllerParams, MotorParams, PdeParams, TransmissionParams};
+    use crate::params::{
+        ControllerParams, FieldOrientedDriveParams, MotorParams, PdeParams, PwmDriveParams, RawMotorParams,
+        RawPdeParams, RawTransmissionParams, TorqueSourceParams, TransmissionParams,
+    };
+
+    /// Level 3 of a dq motor record: the same machine with the test losses.
+    fn with_losses(motor: &MotorParams) -> MotorParams {
+        MotorParams::L3 { machine: *motor.machine().unwrap(), losses: crate::motor::tests::losses() }
+    }
+
+    /// PDE level 4 on a level-3 record's loops: 20 kHz, 1 µs dead time, compensated.
+    fn switched(pde: &PdeParams) -> PdeParams {
+        PdeParams::L4(PwmDriveParams {
+            current_loops: *pde.current_loops().unwrap(),
+            carrier_frequency_hz: 20e3,
+            dead_time_s: 1e-6,
+            dead_time_compensation: true,
+        })
+    }
 
     fn params() -> EmaParams {
         EmaParams {
@@ -333,9 +372,9 @@ mod tests {
                 speed_limit_rad_s: 600.0,
                 torque_limit_n_m: 15.0,
             },
-            pde: PdeParams { level: 1, ..Default::default() },
-            motor: MotorParams { level: 1, rotor_inertia_kg_m2: 1.5e-4, ..Default::default() },
-            transmission: TransmissionParams { level: 1, lead_m: 0.005, ..Default::default() },
+            pde: PdeParams::L1,
+            motor: MotorParams::L1(TorqueSourceParams { rotor_inertia_kg_m2: 1.5e-4 }),
+            transmission: TransmissionParams::L1 { lead_m: 0.005 },
         }
     }
 
@@ -347,9 +386,9 @@ mod tests {
         let mut ema = Ema::new(&params(), 100.0).unwrap();
         let load = StrokeState { stroke_m: 0.0, stroke_rate_m_s: 0.01 };
         ema.reset_to(load);
-        ema.set_torque_enabled(false);
+        let disabled = EmaInput { torque_enabled: false, ..EmaInput::stroke(0.02) };
         for _ in 0..100 {
-            let port = ema.drive(0.02, load, 1e-4);
+            let port = ema.drive(&disabled, load, 1e-4);
             assert_eq!(ema.outputs().torque_demand_n_m, 0.0);
             assert_eq!(ema.outputs().motor_torque_n_m, 0.0);
             // The rigid screw passes only the rotor's inertia (no motor torque).
@@ -357,8 +396,7 @@ mod tests {
             ema.complete(0.0, load, 1e-4);
         }
         assert!(!ema.torque_enabled());
-        ema.set_torque_enabled(true);
-        ema.drive(0.02, load, 1e-4);
+        ema.drive(&EmaInput::stroke(0.02), load, 1e-4);
         let demand = ema.outputs().torque_demand_n_m;
         assert!(demand > 0.0, "enabled again, it pushes toward the command: {demand}");
     }
@@ -369,7 +407,7 @@ mod tests {
     #[test]
     fn a_winding_short_brakes_with_the_short_circuit_torque() {
         let mut p = params();
-        p.motor = MotorParams {
+        p.motor = RawMotorParams {
             level: 2,
             rotor_inertia_kg_m2: 1.5e-4,
             pole_pairs: Some(3),
@@ -378,22 +416,27 @@ mod tests {
             q_inductance_h: Some(1.0e-3),
             flux_linkage_wb: Some(0.06),
             ..Default::default()
-        };
-        p.pde = PdeParams {
+        }
+        .typed();
+        p.pde = RawPdeParams {
             level: 3,
             current_loop_bandwidth_rad_s: Some(1800.0),
             dc_bus_voltage_v: Some(270.0),
             ..Default::default()
-        };
+        }
+        .typed();
         let mut ema = Ema::new(&p, 100.0).unwrap();
         let rate = 0.02; // m/s: 2π/0.005·0.02 = 25 rad/s at the motor
         let mut load = StrokeState { stroke_m: 0.0, stroke_rate_m_s: rate };
         ema.reset_to(load);
-        ema.set_torque_enabled(false);
-        ema.set_line_faults(LineFaults { winding_short: true, ..LineFaults::default() });
+        let shorted = EmaInput {
+            torque_enabled: false,
+            line_faults: LineFaults { winding_short: true, ..LineFaults::default() },
+            ..EmaInput::stroke(0.0)
+        };
         let dt = 1e-5;
         for _ in 0..10_000 {
-            ema.drive(0.0, load, dt);
+            ema.drive(&shorted, load, dt);
             let after = StrokeState { stroke_m: load.stroke_m + rate * dt, stroke_rate_m_s: rate };
             ema.complete(0.0, after, dt);
             load = after;
@@ -452,7 +495,12 @@ mod tests {
     /// One step of an actuator pushing a free mass along its stroke (semi-implicit Euler,
     /// as the stand does), the port's rigid mass (reflected rotor or screw) included.
     fn step_on_mass(ema: &mut Ema, load: &mut StrokeState, load_mass: f64, cmd: f64, dt: f64) {
-        let port = ema.drive(cmd, *load, dt);
+        step_input_on_mass(ema, load, load_mass, &EmaInput::stroke(cmd), dt);
+    }
+
+    /// [`step_on_mass`] with any input.
+    fn step_input_on_mass(ema: &mut Ema, load: &mut StrokeState, load_mass: f64, input: &EmaInput, dt: f64) {
+        let port = ema.drive(input, *load, dt);
         let accel = port.force_n / (load_mass + port.rigid_mass_kg);
         load.stroke_rate_m_s += accel * dt;
         load.stroke_m += load.stroke_rate_m_s * dt;
@@ -509,14 +557,14 @@ mod tests {
     #[test]
     fn incompatible_levels_are_refused() {
         let mut p = params();
-        p.pde.level = 3;
+        p.pde = PdeParams::L3(FieldOrientedDriveParams { current_loop_bandwidth_rad_s: 1.0, dc_bus_voltage_v: 1.0 });
         let err = Ema::new(&p, 1.0).unwrap_err();
         assert!(err.field.starts_with("pde"), "{err}");
     }
 
     fn compliant(level: u8) -> EmaParams {
         let mut p = params();
-        p.transmission = TransmissionParams {
+        p.transmission = RawTransmissionParams {
             level,
             lead_m: 0.005,
             efficiency: (level == 2).then_some(0.85),
@@ -531,7 +579,8 @@ mod tests {
             efficiency_back: (level >= 5).then_some(0.8),
             backlash_m: (level >= 6).then_some(30e-6),
             preload_stiffness_n_per_m: (level >= 6).then_some(1.0e6),
-        };
+        }
+        .typed();
         p
     }
 
@@ -541,7 +590,8 @@ mod tests {
         let mut ema = Ema::new(p, load_mass).unwrap();
         let mut load = StrokeState::default();
         ema.reset_to(load);
-        let moved = load_mass + p.transmission.screw_mass_kg.unwrap_or(0.0);
+        let moved =
+            load_mass + p.transmission.compliant_screw().and_then(|s| s.viscous).map_or(0.0, |v| v.screw_mass_kg);
         let mut work_in = 0.0;
         let mut losses = 0.0;
         let steps = (t_end / dt).round() as usize;
@@ -673,8 +723,10 @@ mod tests {
     #[test]
     fn level_5_has_distinct_direct_and_back_driving_efficiencies() {
         let mut p = compliant(5);
-        p.transmission.coulomb_friction_n = Some(0.0);
-        p.transmission.breakaway_friction_n = Some(0.0);
+        if let TransmissionParams::L5 { dry_friction, .. } = &mut p.transmission {
+            dry_friction.coulomb_friction_n = 0.0;
+            dry_friction.breakaway_friction_n = 0.0;
+        }
         let mut t = TransmissionModel::from_params(&p.transmission);
         let n = t.ratio_rad_per_m();
         let (j, dt, k) = (1.5e-4, 1e-6, 5.0e7);
@@ -702,7 +754,9 @@ mod tests {
     #[test]
     fn level_6_dead_band_equals_the_backlash() {
         let mut p = compliant(6);
-        p.transmission.preload_stiffness_n_per_m = Some(0.0);
+        if let TransmissionParams::L6 { backlash, .. } = &mut p.transmission {
+            backlash.preload_stiffness_n_per_m = 0.0;
+        }
         let t = TransmissionModel::from_params(&p.transmission);
         let n = t.ratio_rad_per_m();
         let backlash = 30e-6;
@@ -726,13 +780,14 @@ mod tests {
 
     fn electric(transmission_level: u8) -> EmaParams {
         let mut p = if transmission_level == 1 { params() } else { compliant(transmission_level) };
-        p.pde = PdeParams {
+        p.pde = RawPdeParams {
             level: 3,
             current_loop_bandwidth_rad_s: Some(2000.0),
             dc_bus_voltage_v: Some(270.0),
-            ..PdeParams::default()
-        };
-        p.motor = MotorParams { flux_linkage_wb: Some(0.06), ..crate::motor::tests::salient() };
+            ..RawPdeParams::default()
+        }
+        .typed();
+        p.motor = RawMotorParams { flux_linkage_wb: Some(0.06), ..crate::motor::tests::salient() }.typed();
         p
     }
 
@@ -743,21 +798,22 @@ mod tests {
     #[test]
     fn phase_voltage_demands_are_the_terminal_voltages() {
         let p = electric(1);
-        let pole_pairs = f64::from(p.motor.pole_pairs.unwrap());
+        let pole_pairs = f64::from(p.motor.pole_pairs().unwrap());
         let (mut by_dq, mut by_phase) = (Ema::new(&p, 150.0).unwrap(), Ema::new(&p, 150.0).unwrap());
         let (mut load_dq, mut load_phase) = (StrokeState::default(), StrokeState::default());
         by_dq.reset_to(load_dq);
         by_phase.reset_to(load_phase);
         let v_dq = [2.0, 30.0];
-        by_dq.set_external_voltage_demand(Some(v_dq));
+        let by_dq_input = EmaInput { demand: EmaDemand::VoltageDq { volts_dq: v_dq }, ..EmaInput::stroke(0.0) };
         let mut moved = 0.0f64;
         for k in 0..20_000 {
             let theta_e = pole_pairs * by_phase.outputs().motor_angle_rad;
             let third = std::f64::consts::TAU / 3.0;
             let phase = |shift: f64| v_dq[0] * (theta_e - shift).cos() - v_dq[1] * (theta_e - shift).sin();
-            by_phase.set_external_phase_voltage_demand(Some([phase(0.0), phase(third), phase(-third)]));
-            step_on_mass(&mut by_dq, &mut load_dq, 150.0, 0.0, 1e-5);
-            step_on_mass(&mut by_phase, &mut load_phase, 150.0, 0.0, 1e-5);
+            let volts_abc = [phase(0.0), phase(third), phase(-third)];
+            let by_phase_input = EmaInput { demand: EmaDemand::VoltageAbc { volts_abc }, ..EmaInput::stroke(0.0) };
+            step_input_on_mass(&mut by_dq, &mut load_dq, 150.0, &by_dq_input, 1e-5);
+            step_input_on_mass(&mut by_phase, &mut load_phase, 150.0, &by_phase_input, 1e-5);
             let (a, b) = (by_dq.outputs(), by_phase.outputs());
             let scale = 1.0 + a.stroke_m.abs() * 1e3 + a.motor_speed_rad_s.abs();
             assert!((a.stroke_m - b.stroke_m).abs() * 1e3 < 1e-9 * scale, "step {k}");
@@ -783,8 +839,7 @@ mod tests {
     #[test]
     fn the_dq_chain_closes_its_energy_balance() {
         let mut with_losses = electric(6);
-        with_losses.motor.level = 3;
-        with_losses.motor.losses = Some(crate::motor::tests::losses());
+        with_losses.motor = self::with_losses(&with_losses.motor);
         for p in [electric(6), with_losses] {
             dq_chain_energy_balance(&p);
         }
@@ -796,11 +851,8 @@ mod tests {
     #[test]
     fn the_pwm_chain_closes_its_energy_balance() {
         let mut p = electric(6);
-        p.motor.level = 3;
-        p.motor.losses = Some(crate::motor::tests::losses());
-        p.pde.level = 4;
-        p.pde.carrier_frequency_hz = Some(20e3);
-        p.pde.dead_time_s = Some(1e-6);
+        p.motor = with_losses(&p.motor);
+        p.pde = switched(&p.pde);
         dq_chain_energy_balance(&p);
     }
 
@@ -809,9 +861,7 @@ mod tests {
     #[test]
     fn the_pwm_chain_follows_the_designed_stroke_response() {
         let mut p = electric(1);
-        p.pde.level = 4;
-        p.pde.carrier_frequency_hz = Some(20e3);
-        p.pde.dead_time_s = Some(1e-6);
+        p.pde = switched(&p.pde);
         let (worst, _) = small_step_against_the_design(&p, 1e-6);
         assert!(worst < 0.03 * 0.001, "worst deviation {worst} m");
     }
@@ -832,8 +882,8 @@ mod tests {
         let (mut electrical_in, mut losses) = (0.0, 0.0);
         for i in 0..400_000 {
             let cmd = if i < 200_000 { 0.005 } else { -0.003 };
-            ema.set_line_faults(faults(i));
-            step_on_mass(&mut ema, &mut load, load_mass, cmd, dt);
+            let input = EmaInput { line_faults: faults(i), ..EmaInput::stroke(cmd) };
+            step_input_on_mass(&mut ema, &mut load, load_mass, &input, dt);
             let out = ema.outputs();
             electrical_in += out.electrical_power_w * dt;
             losses += (out.motor_loss_w + out.transmission_loss_w) * dt;
@@ -859,12 +909,9 @@ mod tests {
     #[test]
     fn an_open_phase_carries_no_current_at_every_voltage_fed_drive_level() {
         let mut level_3 = electric(1);
-        level_3.motor.level = 3;
-        level_3.motor.losses = Some(crate::motor::tests::losses());
+        level_3.motor = with_losses(&level_3.motor);
         let mut pwm = level_3.clone();
-        pwm.pde.level = 4;
-        pwm.pde.carrier_frequency_hz = Some(20e3);
-        pwm.pde.dead_time_s = Some(1e-6);
+        pwm.pde = switched(&pwm.pde);
         let cases = [
             ("PDE 3 / motor 2", electric(1), false),
             ("PDE 3 / motor 3", level_3, false),
@@ -880,13 +927,16 @@ mod tests {
             let (mut loop_peak, mut torque_peak, mut b_after) = (0.0f64, 0.0f64, 0.0f64);
             for k in 0..end {
                 let open = (open_from..open_to).contains(&k);
-                ema.set_line_faults(LineFaults { open_phase: open.then_some(Phase::B), ..LineFaults::default() });
+                let line_faults = LineFaults { open_phase: open.then_some(Phase::B), ..LineFaults::default() };
                 let cmd = if k < 100_000 { 0.003 } else { -0.002 };
-                if voltage_fed {
+                let demand = if voltage_fed {
                     // The board's q voltage steps, so the rotor never settles at its no-load speed.
-                    ema.set_external_voltage_demand(Some([0.0, [20.0, 40.0, -10.0][k * 3 / end]]));
-                }
-                step_on_mass(&mut ema, &mut load, 150.0, cmd, dt);
+                    EmaDemand::VoltageDq { volts_dq: [0.0, [20.0, 40.0, -10.0][k * 3 / end]] }
+                } else {
+                    EmaDemand::Stroke { stroke_m: cmd }
+                };
+                let input = EmaInput { demand, torque_enabled: true, line_faults };
+                step_input_on_mass(&mut ema, &mut load, 150.0, &input, dt);
                 let out = ema.outputs();
                 let i = out.phase_currents_a;
                 if open {
@@ -910,12 +960,9 @@ mod tests {
     #[test]
     fn the_dq_and_pwm_chains_close_their_energy_balance_with_a_phase_open() {
         let mut p = electric(6);
-        p.motor.level = 3;
-        p.motor.losses = Some(crate::motor::tests::losses());
+        p.motor = with_losses(&p.motor);
         let mut pwm = p.clone();
-        pwm.pde.level = 4;
-        pwm.pde.carrier_frequency_hz = Some(20e3);
-        pwm.pde.dead_time_s = Some(1e-6);
+        pwm.pde = switched(&pwm.pde);
         for p in [p, pwm] {
             dq_chain_energy_balance_with_faults(&p, |i| LineFaults {
                 open_phase: (100_000..300_000).contains(&i).then_some(Phase::A),

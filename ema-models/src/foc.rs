@@ -3,7 +3,7 @@
 //! samples the same loops once per carrier period.
 
 use crate::dq::{abc_to_dq_at, dq_to_abc_at, linear_voltage_limit};
-use crate::params::{MotorParams, PdeParams};
+use crate::params::{FieldOrientedDriveParams, PmsmParams};
 use crate::ports::{DriveOutput, MotorFeedback, PowerDrive};
 
 /// Level 3: field-oriented current control. The torque demand sets `i_q* = τ*/(1.5·p·ψ_m)`
@@ -26,19 +26,19 @@ pub struct FieldOrientedDrive {
 }
 
 impl FieldOrientedDrive {
-    /// From validated level-3 drive and level-2+ motor records.
-    pub fn new(pde: &PdeParams, motor: &MotorParams) -> Self {
-        let w = pde.current_loop_bandwidth_rad_s.unwrap_or(1.0);
-        let r = motor.stator_resistance_ohm.unwrap_or(1.0);
-        let (ld, lq) = (motor.d_inductance_h.unwrap_or(1.0), motor.q_inductance_h.unwrap_or(1.0));
+    /// From validated current-loop and machine records (the gains need the motor's R and L).
+    pub fn new(pde: &FieldOrientedDriveParams, motor: &PmsmParams) -> Self {
+        let w = pde.current_loop_bandwidth_rad_s;
+        let r = motor.stator_resistance_ohm;
+        let (ld, lq) = (motor.d_inductance_h, motor.q_inductance_h);
         FieldOrientedDrive {
-            pole_pairs: f64::from(motor.pole_pairs.unwrap_or(1)),
+            pole_pairs: f64::from(motor.pole_pairs),
             ld_h: ld,
             lq_h: lq,
-            flux_wb: motor.flux_linkage_wb.unwrap_or(1.0),
+            flux_wb: motor.flux_linkage_wb,
             kp: [ld * w, lq * w],
             ki: [r * w, r * w],
-            voltage_limit_v: linear_voltage_limit(pde.dc_bus_voltage_v.unwrap_or(0.0)),
+            voltage_limit_v: linear_voltage_limit(pde.dc_bus_voltage_v),
             integral_v: [0.0; 2],
             bandwidth_rad_s: w,
         }
@@ -108,6 +108,7 @@ impl PowerDrive for FieldOrientedDrive {
 mod tests {
     use super::*;
     use crate::dq::abc_to_dq;
+    use crate::params::{RawMotorParams as MotorParams, RawPdeParams as PdeParams};
 
     fn motor_params() -> MotorParams {
         MotorParams {
@@ -131,7 +132,7 @@ mod tests {
             ..PdeParams::default()
         };
         let mp = motor_params();
-        (FieldOrientedDrive::new(&pde, &mp), crate::motor::PmsmDq::from_params(&mp))
+        (FieldOrientedDrive::new(&pde.loops(), &mp.machine()), crate::motor::PmsmDq::from_params(&mp))
     }
 
     fn run_current_loop(speed_rad_s: f64, torque_demand: f64, dc_bus_v: f64, steps: usize) -> (Vec<f64>, f64) {

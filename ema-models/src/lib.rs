@@ -26,12 +26,16 @@ pub mod sensor;
 pub mod transmission;
 
 pub use controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
-pub use ema::{Ema, EmaOutputs, LineFaults};
-pub use motor::{MotorModel, Phase};
-pub use params::{ControllerParams, EmaParams, MotorParams, ParamError, PdeParams, TransmissionParams};
+pub use ema::{Ema, EmaDemand, EmaInput, EmaOutputs, LineFaults};
+pub use motor::{MotorModel, Phase, PmsmDq};
+pub use params::{
+    Backlash, Compliance, CompliantScrewParams, ControllerParams, DryFriction, EmaParams, FieldOrientedDriveParams,
+    MotorLossParams, MotorParams, ParamError, PdeParams, PmsmParams, PwmDriveParams, ScrewEfficiency,
+    SecondOrderDriveParams, TorqueSourceParams, TransmissionParams, ViscousFriction,
+};
 pub use pde::PdeModel;
 pub use ports::{
-    Coupling, DriveOutput, LoadPort, Motor, MotorFeedback, MotorOutput, PowerDrive, ShaftState, StrokeState,
-    Transmission,
+    Coupling, DriveOutput, LoadPort, Motor, MotorFeedback, MotorLosses, MotorOutput, PowerDrive, ShaftState,
+    StrokeState, Transmission,
 };
 pub use transmission::TransmissionModel;

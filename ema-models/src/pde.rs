@@ -93,12 +93,16 @@ pub enum PdeModel {
 }
 
 impl PdeModel {
-    /// The model for validated drive and motor records (level 3 needs the motor's R, L, p, ψ).
+    /// The model for validated drive and motor records (levels 3–4 need the motor's R, L, p,
+    /// ψ; validation pairs them with a dq motor, and a torque source leaves them ideal).
     pub fn from_params(params: &PdeParams, motor: &MotorParams) -> Self {
-        match (params.level, params.current_loop_natural_frequency_rad_s, params.current_loop_damping_ratio) {
-            (2, Some(w), Some(z)) => PdeModel::SecondOrder(SecondOrderDrive::new(w, z)),
-            (3, _, _) => PdeModel::FieldOriented(FieldOrientedDrive::new(params, motor)),
-            (4, _, _) => PdeModel::Pwm(PwmInverterDrive::new(params, motor)),
+        match (params, motor.machine()) {
+            (PdeParams::L2(p), _) => PdeModel::SecondOrder(SecondOrderDrive::new(
+                p.current_loop_natural_frequency_rad_s,
+                p.current_loop_damping_ratio,
+            )),
+            (PdeParams::L3(p), Some(m)) => PdeModel::FieldOriented(FieldOrientedDrive::new(p, m)),
+            (PdeParams::L4(p), Some(m)) => PdeModel::Pwm(PwmInverterDrive::new(p, m)),
             _ => PdeModel::Ideal(IdealDrive),
         }
     }

@@ -49,16 +49,30 @@ pub struct MotorOutput {
     pub torque_n_m: f64,
     /// Electrical power drawn, W (for level 1, the mechanical power τ·ω).
     pub electrical_power_w: f64,
-    /// Copper loss, W.
-    pub copper_loss_w: f64,
-    /// Friction, core and magnet losses (level 3), W.
-    pub iron_friction_magnet_loss_w: f64,
-    /// Energy a fault dissipated when it switched this step, as a mean power over the step,
-    /// W: the magnetic energy of the current an opening phase interrupts (it goes into the
-    /// arc of the opening contact). Zero in every other step.
-    pub fault_loss_w: f64,
+    /// Each loss by name (all zero for level 1).
+    pub losses: MotorLosses,
     /// Phase currents, A (zero for level 1).
     pub phase_currents_a: [f64; 3],
+}
+
+/// Each loss of a step by name, as mean powers over the step, W.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MotorLosses {
+    /// Copper loss in the windings' resistance.
+    pub copper_w: f64,
+    /// Core (iron) loss: hysteresis and eddy currents (level 3).
+    pub core_w: f64,
+    /// Bearing and windage friction (level 3).
+    pub friction_w: f64,
+    /// Permanent-magnet loss (level 3).
+    pub magnet_w: f64,
+    /// Energy a fault dissipated when it switched this step: the magnetic energy of the
+    /// current an opening phase interrupts (it goes into the arc of the opening contact).
+    /// Zero in every other step.
+    pub fault_w: f64,
+    /// Their sum, added up as the model forms it: copper, then friction, magnet and core
+    /// together, then the fault's.
+    pub total_w: f64,
 }
 
 /// What the drive's sensors read from the motor: phase currents and rotor position.

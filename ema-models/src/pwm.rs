@@ -28,7 +28,7 @@
 
 use crate::dq::dq_to_abc;
 use crate::foc::FieldOrientedDrive;
-use crate::params::{MotorParams, PdeParams};
+use crate::params::{PmsmParams, PwmDriveParams};
 use crate::ports::{DriveOutput, MotorFeedback, PowerDrive};
 
 /// Overlap of the intervals `[a0, a1]` and `[b0, b1]`, s.
@@ -137,12 +137,12 @@ pub struct PwmInverterDrive {
 }
 
 impl PwmInverterDrive {
-    /// From validated level-4 drive and level-2+ motor records.
-    pub fn new(pde: &PdeParams, motor: &MotorParams) -> Self {
-        let carrier_hz = pde.carrier_frequency_hz.unwrap_or(20e3);
-        let (dc_bus_v, dead_time_s) = (pde.dc_bus_voltage_v.unwrap_or(0.0), pde.dead_time_s.unwrap_or(0.0));
+    /// From validated level-4 drive and machine records.
+    pub fn new(pde: &PwmDriveParams, motor: &PmsmParams) -> Self {
+        let carrier_hz = pde.carrier_frequency_hz;
+        let (dc_bus_v, dead_time_s) = (pde.current_loops.dc_bus_voltage_v, pde.dead_time_s);
         PwmInverterDrive {
-            control: FieldOrientedDrive::new(pde, motor),
+            control: FieldOrientedDrive::new(&pde.current_loops, motor),
             modulator: Modulator::new(dc_bus_v, carrier_hz, dead_time_s),
             carrier_hz,
             dead_time_compensation_v: if pde.dead_time_compensation {
@@ -188,6 +188,7 @@ impl PowerDrive for PwmInverterDrive {
 mod tests {
     use super::*;
     use crate::motor::PmsmDq;
+    use crate::params::{RawMotorParams as MotorParams, RawPdeParams as PdeParams};
     use crate::ports::{Motor, ShaftState};
     use std::f64::consts::{PI, TAU};
 
@@ -358,7 +359,7 @@ mod tests {
     fn current_ripple_matches_the_half_bridge_formula() {
         let (r, l, i_q) = (0.5, 5e-3, 20.0);
         let mp = motor_params(r, l);
-        let mut drive = PwmInverterDrive::new(&drive_params(0.0), &mp);
+        let mut drive = PwmInverterDrive::new(&drive_params(0.0).pwm(), &mp.machine());
         let mut motor = PmsmDq::from_params(&mp);
         // θ_e = −π/2 puts the q axis on phase a: i_a = i_q, i_b = i_c = −i_q/2.
         let shaft = ShaftState { angle_rad: -PI / 2.0 / 4.0, speed_rad_s: 0.0 };
@@ -393,7 +394,7 @@ mod tests {
         let f_e = 4.0 * speed / TAU;
         let dt = 0.5e-6;
         let run = |pde: PdeParams| {
-            let mut drive = crate::pde::PdeModel::from_params(&pde, &mp);
+            let mut drive = crate::pde::PdeModel::from_params(&pde.clone().typed(), &mp.clone().typed());
             let mut motor = PmsmDq::from_params(&mp);
             let mut shaft = ShaftState { angle_rad: 0.0, speed_rad_s: speed };
             let settle = (0.01 / dt) as usize;

@@ -28,7 +28,7 @@
 
 use std::f64::consts::TAU;
 
-use crate::params::TransmissionParams;
+use crate::params::{CompliantScrewParams, TransmissionParams};
 use crate::ports::{Coupling, LoadPort, ShaftState, StrokeState, Transmission};
 
 /// Level 1: a rigid, lossless screw.
@@ -106,29 +106,25 @@ pub struct CompliantScrew {
 }
 
 impl CompliantScrew {
-    /// From a validated record of level 2 to 6.
-    pub fn from_params(p: &TransmissionParams) -> Self {
-        let level3 = p.level >= 3;
-        let (efficiency_direct, efficiency_back) = match p.level {
-            2 => (p.efficiency.unwrap_or(1.0), p.efficiency.unwrap_or(1.0)),
-            3 | 4 => (1.0, 1.0),
-            _ => (p.efficiency_direct.unwrap_or(1.0), p.efficiency_back.unwrap_or(1.0)),
-        };
-        let level6 = p.level >= 6;
+    /// From validated parts; an absent part is the ideal one (lossless conversion, no
+    /// viscous friction or screw mass, no dry friction, no play).
+    pub fn new(p: &CompliantScrewParams) -> Self {
+        let efficiency = p.efficiency.map_or((1.0, 1.0), |e| (e.efficiency_direct, e.efficiency_back));
+        let half_backlash_m = p.backlash.map_or(0.0, |b| 0.5 * b.backlash_m);
         CompliantScrew {
             ratio_rad_per_m: TAU / p.lead_m,
-            stiffness_n_per_m: p.stiffness_n_per_m.unwrap_or(0.0),
-            damping_n_s_per_m: p.damping_n_s_per_m.unwrap_or(0.0),
-            efficiency_direct,
-            efficiency_back,
-            half_backlash_m: if level6 { 0.5 * p.backlash_m.unwrap_or(0.0) } else { 0.0 },
-            base_half_backlash_m: if level6 { 0.5 * p.backlash_m.unwrap_or(0.0) } else { 0.0 },
-            preload_stiffness_n_per_m: if level6 { p.preload_stiffness_n_per_m.unwrap_or(0.0) } else { 0.0 },
-            viscous_n_s_per_m: if level3 { p.viscous_friction_n_s_per_m.unwrap_or(0.0) } else { 0.0 },
-            screw_mass_kg: if level3 { p.screw_mass_kg.unwrap_or(0.0) } else { 0.0 },
-            coulomb_n: p.coulomb_friction_n.unwrap_or(0.0),
-            breakaway_n: p.breakaway_friction_n.unwrap_or(0.0),
-            stribeck_velocity_m_s: p.stribeck_velocity_m_s.unwrap_or(1.0),
+            stiffness_n_per_m: p.compliance.stiffness_n_per_m,
+            damping_n_s_per_m: p.compliance.damping_n_s_per_m,
+            efficiency_direct: efficiency.0,
+            efficiency_back: efficiency.1,
+            half_backlash_m,
+            base_half_backlash_m: half_backlash_m,
+            preload_stiffness_n_per_m: p.backlash.map_or(0.0, |b| b.preload_stiffness_n_per_m),
+            viscous_n_s_per_m: p.viscous.map_or(0.0, |v| v.viscous_friction_n_s_per_m),
+            screw_mass_kg: p.viscous.map_or(0.0, |v| v.screw_mass_kg),
+            coulomb_n: p.dry_friction.map_or(0.0, |f| f.coulomb_friction_n),
+            breakaway_n: p.dry_friction.map_or(0.0, |f| f.breakaway_friction_n),
+            stribeck_velocity_m_s: p.dry_friction.map_or(1.0, |f| f.stribeck_velocity_m_s),
             stick_loss_j: 0.0,
         }
     }
@@ -290,9 +286,9 @@ pub enum TransmissionModel {
 impl TransmissionModel {
     /// The model for a validated parameter record.
     pub fn from_params(params: &TransmissionParams) -> Self {
-        match params.level {
-            1 => TransmissionModel::Rigid(RigidScrew::new(params.lead_m)),
-            _ => TransmissionModel::Compliant(CompliantScrew::from_params(params)),
+        match params.compliant_screw() {
+            None => TransmissionModel::Rigid(RigidScrew::new(params.lead_m())),
+            Some(screw) => TransmissionModel::Compliant(CompliantScrew::new(&screw)),
         }
     }
 
@@ -374,16 +370,15 @@ mod tests {
     /// spring acts, beyond it the contact spring; removing it restores the configured play.
     #[test]
     fn injected_backlash_growth_widens_the_play() {
-        let p = TransmissionParams {
-            level: 6,
+        use crate::params::{Backlash, Compliance};
+        let mut t = CompliantScrew::new(&CompliantScrewParams {
             lead_m: 0.005,
-            stiffness_n_per_m: Some(5e7),
-            damping_n_s_per_m: Some(0.0),
-            backlash_m: Some(30e-6),
-            preload_stiffness_n_per_m: Some(1e6),
-            ..Default::default()
-        };
-        let mut t = CompliantScrew::from_params(&p);
+            compliance: Compliance { stiffness_n_per_m: 5e7, damping_n_s_per_m: 0.0 },
+            efficiency: None,
+            viscous: None,
+            dry_friction: None,
+            backlash: Some(Backlash { backlash_m: 30e-6, preload_stiffness_n_per_m: 1e6 }),
+        });
         let d = 40e-6; // beyond the configured 15 µm half play, inside 15 + 50 µm
         let contact = 1e6 * 15e-6 + 5e7 * (d - 15e-6);
         assert!((t.chain_force_at(d, 0.0) - contact).abs() < 1e-6);

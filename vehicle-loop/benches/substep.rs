@@ -10,7 +10,7 @@ use std::time::Instant;
 use nalgebra::Vector2;
 use vehicle_loop::bench::Mechanics;
 use vehicle_loop::config::BenchConfig;
-use vehicle_loop::stand::{strokes_from_angles, TestStand};
+use vehicle_loop::stand::{stroke_inputs, strokes_from_angles, TestStand};
 use vehicle_loop::vehicle::Vehicle;
 
 fn shipped(name: &str) -> BenchConfig {
@@ -34,7 +34,7 @@ fn measure(name: &str, config: &BenchConfig, dt: f64) {
         for i in 0..steps {
             // A command that keeps the loops busy: alternate every 2000 steps.
             let c = if (i / 2000) % 2 == 0 { cmd } else { -cmd };
-            stand.step(black_box(c), dt);
+            stand.step(&stroke_inputs(black_box(c)), dt);
         }
         per_step.push(start.elapsed().as_secs_f64() / steps as f64);
     }

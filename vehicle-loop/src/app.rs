@@ -364,7 +364,7 @@ fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
     }
     if !c.fault.is_empty() {
         let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
-        let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level, a.motor.level)).collect();
+        let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level(), a.motor.level())).collect();
         if let Some((i, why)) = crate::faults::FaultSet::check_models(&c.fault, &names, &levels) {
             return Err(config_error(ema_models::ParamError::new(format!("fault[{i}].kind"), why)));
         }

@@ -18,7 +18,7 @@ use crate::mapping::{EmaSignals, MappedProtocol, SimSignals};
 use crate::protocol::{BenchProtocol, BoardMeasurements, EmaStatus, Inbound, RxCounters, TvcCommand, VehicleTelemetry};
 use crate::stand::{angles_from_strokes, strokes_from_angles, ActuatorGeometry, TestStand};
 use crate::vehicle::{Vehicle, VehicleOutputs};
-use ema_models::{Ema, EmaOutputs};
+use ema_models::{Ema, EmaDemand, EmaInput, EmaOutputs, LineFaults};
 
 /// What the actuators move: the engine on a rigid stand, or the engine on the vehicle
 /// multibody model (clamped or flying).
@@ -40,11 +40,11 @@ impl Mechanics {
         }
     }
 
-    /// One physics substep.
-    pub fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64) {
+    /// One physics substep, each actuator driven by its input.
+    pub fn step(&mut self, inputs: &[EmaInput; 2], dt: f64) {
         match self {
-            Mechanics::Stand(s) => s.step(stroke_cmd_m, dt),
-            Mechanics::Vehicle(v) => v.step(stroke_cmd_m, dt),
+            Mechanics::Stand(s) => s.step(inputs, dt),
+            Mechanics::Vehicle(v) => v.step(inputs, dt),
         }
     }
 
@@ -272,6 +272,12 @@ pub struct TvcBench {
     watchdog_torque_off: bool,
     /// Where each actuator meets the hardware.
     cut_points: [CutPoint; 2],
+    /// What each actuator is driven by besides the stroke command: its board's latest
+    /// demand at a cut point (`None`: the simulated controller follows the stroke command).
+    board_demands: [Option<EmaDemand>; 2],
+    /// This cycle's line faults and torque enable of each actuator.
+    line_faults: [LineFaults; 2],
+    torque_enabled: [bool; 2],
 }
 
 /// The sensor models of one EMA board (each ideal when absent).
@@ -435,6 +441,9 @@ impl TvcBench {
             faults: None,
             watchdog_torque_off: false,
             cut_points: [CutPoint::FlightComputer; 2],
+            board_demands: [None; 2],
+            line_faults: [LineFaults::default(); 2],
+            torque_enabled: [true; 2],
         }
     }
 
@@ -443,10 +452,12 @@ impl TvcBench {
     /// at `drive_voltage` controller and drive are bypassed and the board's dq voltages feed
     /// the motor.
     pub fn set_cut_points(&mut self, cut_points: [CutPoint; 2]) {
-        for (k, cut) in cut_points.iter().enumerate() {
-            let ema = self.stand.ema_mut(k);
-            ema.set_external_torque_demand((*cut == CutPoint::EmaController).then_some(0.0));
-            ema.set_external_voltage_demand((*cut == CutPoint::DriveVoltage).then_some([0.0; 2]));
+        for (demand, cut) in self.board_demands.iter_mut().zip(cut_points) {
+            *demand = match cut {
+                CutPoint::FlightComputer => None,
+                CutPoint::EmaController => Some(EmaDemand::MotorTorque { torque_n_m: 0.0 }),
+                CutPoint::DriveVoltage => Some(EmaDemand::VoltageDq { volts_dq: [0.0; 2] }),
+            };
         }
         self.cut_points = cut_points;
     }
@@ -542,9 +553,7 @@ impl TvcBench {
     fn hand_boards_to_the_simulated_controllers(&mut self) {
         for k in 0..2 {
             if self.cut_points[k] != CutPoint::FlightComputer {
-                let ema = self.stand.ema_mut(k);
-                ema.set_external_torque_demand(None);
-                ema.set_external_voltage_demand(None);
+                self.board_demands[k] = None;
             }
         }
     }
@@ -677,19 +686,19 @@ impl TvcBench {
             // Only a board at the ema_controller cut point drives its actuator.
             Inbound::TorqueDemand { actuator, torque_n_m } if self.cut_points[actuator] == CutPoint::EmaController => {
                 self.seen_this_cycle[Peer::Board(actuator).index()] = true;
-                self.stand.ema_mut(actuator).set_external_torque_demand(Some(torque_n_m));
+                self.board_demands[actuator] = Some(EmaDemand::MotorTorque { torque_n_m });
             }
             Inbound::TorqueDemand { .. } => {}
             Inbound::VoltageDemand { actuator, volts_dq } if self.cut_points[actuator] == CutPoint::DriveVoltage => {
                 self.seen_this_cycle[Peer::Board(actuator).index()] = true;
-                self.stand.ema_mut(actuator).set_external_voltage_demand(Some(volts_dq));
+                self.board_demands[actuator] = Some(EmaDemand::VoltageDq { volts_dq });
             }
             Inbound::VoltageDemand { .. } => {}
             Inbound::PhaseVoltageDemand { actuator, volts_abc }
                 if self.cut_points[actuator] == CutPoint::DriveVoltage =>
             {
                 self.seen_this_cycle[Peer::Board(actuator).index()] = true;
-                self.stand.ema_mut(actuator).set_external_phase_voltage_demand(Some(volts_abc));
+                self.board_demands[actuator] = Some(EmaDemand::VoltageAbc { volts_abc });
             }
             Inbound::PhaseVoltageDemand { .. } => {}
             Inbound::Fault { index, active } => {
@@ -780,11 +789,10 @@ impl BenchSystem for TvcBench {
                     *reading = f.sensor(k);
                     (f.line(k), f.drive_on(k))
                 }
-                None => (ema_models::LineFaults::default(), true),
+                None => (LineFaults::default(), true),
             };
-            let ema = self.stand.ema_mut(k);
-            ema.set_line_faults(line);
-            ema.set_torque_enabled(drive_on && !self.watchdog_torque_off);
+            self.line_faults[k] = line;
+            self.torque_enabled[k] = drive_on && !self.watchdog_torque_off;
         }
         let faulty_sensor = sensor.iter().any(|s| *s != SensorFault::default());
         for _ in 0..self.substeps {
@@ -799,7 +807,13 @@ impl BenchSystem for TvcBench {
             } else {
                 self.stroke_cmd_m
             };
-            self.stand.step(cmd, self.substep_s);
+            let input = |k: usize| EmaInput {
+                demand: self.board_demands[k].unwrap_or(EmaDemand::Stroke { stroke_m: cmd[k] }),
+                torque_enabled: self.torque_enabled[k],
+                line_faults: self.line_faults[k],
+            };
+            let inputs = [input(0), input(1)];
+            self.stand.step(&inputs, self.substep_s);
         }
         let truth = self.stand.strokes_m();
         for (k, s) in self.stroke_sensors.iter_mut().enumerate() {

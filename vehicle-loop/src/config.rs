@@ -249,8 +249,7 @@ impl ActuatorConfig {
     /// The motor's torque constant `1.5·p·ψ_m`, N·m/A (amplitude-invariant dq, i_d = 0), for a
     /// motor with windings (level 2 or 3); None for a level-1 torque source.
     pub fn torque_constant_n_m_per_a(&self) -> Option<f64> {
-        let m = &self.motor;
-        (m.level >= 2).then(|| 1.5 * f64::from(m.pole_pairs.unwrap_or(1)) * m.flux_linkage_wb.unwrap_or(0.0))
+        self.motor.torque_constant_n_m_per_a()
     }
 
     /// The component parameters as one record.
@@ -646,7 +645,7 @@ impl BenchConfig {
                 return Err(ParamError::new(format!("{at}.structure_attach_m"), "attach points must be finite"));
             }
             a.ema_params().validate().map_err(|e| e.within(&at))?;
-            if a.cut_point == CutPoint::DriveVoltage && a.motor.level < 2 {
+            if a.cut_point == CutPoint::DriveVoltage && a.motor.level() < 2 {
                 return Err(ParamError::new(
                     format!("{at}.cut_point"),
                     "drive_voltage needs a motor with windings (motor.level 2 or 3)",

@@ -19,7 +19,7 @@
 //! The thrust acts through the gimbal point and so exerts no moment about it.
 //! Integration: semi-implicit (symplectic) Euler per substep.
 
-use ema_models::{Ema, EmaOutputs, LoadPort, StrokeState};
+use ema_models::{Ema, EmaInput, EmaOutputs, LoadPort, StrokeState};
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, RowVector2, Vector2, Vector3};
 
 use crate::config::{ActuatorConfig, HardStopConfig, StandConfig};
@@ -142,6 +142,11 @@ pub fn strokes_from_angles(geometry: &[ActuatorGeometry; 2], q: Vector2<f64>) ->
         stroke_kinematics(&geometry[0], q, Vector2::zeros()).stroke_m,
         stroke_kinematics(&geometry[1], q, Vector2::zeros()).stroke_m,
     )
+}
+
+/// Inputs that drive both actuators by stroke commands, m (torque enabled, no faults).
+pub fn stroke_inputs(stroke_cmd_m: Vector2<f64>) -> [EmaInput; 2] {
+    [EmaInput::stroke(stroke_cmd_m[0]), EmaInput::stroke(stroke_cmd_m[1])]
 }
 
 /// Deflection from the two strokes (as a controller would from its LVDTs), by
@@ -367,11 +372,10 @@ impl TestStand {
         energy - self.mass_kg * self.gravity_m_s2.dot(&com_stand)
     }
 
-    /// Advance by `dt` with stroke commands `stroke_cmd_m`.
-    pub fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64) {
+    /// Advance by `dt`, each actuator driven by its input.
+    pub fn step(&mut self, inputs: &[EmaInput; 2], dt: f64) {
         let load = [self.stroke_state(0), self.stroke_state(1)];
-        let ports =
-            [self.emas[0].drive(stroke_cmd_m[0], load[0], dt), self.emas[1].drive(stroke_cmd_m[1], load[1], dt)];
+        let ports = [self.emas[0].drive(&inputs[0], load[0], dt), self.emas[1].drive(&inputs[1], load[1], dt)];
         let stroke_accel = self.integrate(&ports, dt);
         let load_after = [self.stroke_state(0), self.stroke_state(1)];
         for ((ema, accel), after) in self.emas.iter_mut().zip(stroke_accel).zip(load_after) {

@@ -45,7 +45,7 @@
 //! the actuators' ports held over it. Momentum stays to round-off (~3e-11 over 10 s) at
 //! 100 us; classic RK4 bought nothing more and the midpoint rule drifted 5e-8.
 
-use ema_models::{Ema, EmaOutputs, LoadPort, StrokeState};
+use ema_models::{Ema, EmaInput, EmaOutputs, LoadPort, StrokeState};
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Matrix6, Quaternion, UnitQuaternion, Vector2, Vector3, Vector6};
 
 use crate::aero::{Aero, AeroLoad};
@@ -683,11 +683,10 @@ impl Vehicle {
         out
     }
 
-    /// Advance by `dt` with stroke commands `stroke_cmd_m`.
-    pub fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64) {
+    /// Advance by `dt`, each actuator driven by its input.
+    pub fn step(&mut self, inputs: &[EmaInput; 2], dt: f64) {
         let load = [self.stroke_state(0), self.stroke_state(1)];
-        let ports =
-            [self.emas[0].drive(stroke_cmd_m[0], load[0], dt), self.emas[1].drive(stroke_cmd_m[1], load[1], dt)];
+        let ports = [self.emas[0].drive(&inputs[0], load[0], dt), self.emas[1].drive(&inputs[1], load[1], dt)];
         let stroke_accel = self.integrate(&ports, dt);
         let after = [self.stroke_state(0), self.stroke_state(1)];
         for ((ema, accel), after) in self.emas.iter_mut().zip(stroke_accel).zip(after) {

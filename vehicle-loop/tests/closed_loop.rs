@@ -16,7 +16,7 @@ use std::path::Path;
 
 use nalgebra::{Complex, Vector2, Vector3};
 use vehicle_loop::config::BenchConfig;
-use vehicle_loop::stand::{strokes_from_angles, TestStand};
+use vehicle_loop::stand::{stroke_inputs, strokes_from_angles, TestStand};
 
 fn config(name: &str) -> BenchConfig {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(name);
@@ -156,7 +156,7 @@ fn sweep(c: &BenchConfig, amplitude_deg: f64, freqs: &[f64]) -> Vec<[Complex<f64
             for i in 0..end {
                 let t = i as f64 * dt;
                 let cmd = strokes_from_angles(stand.geometry(), Vector2::repeat(amplitude * (w * t).sin()));
-                stand.step(cmd, dt);
+                stand.step(&stroke_inputs(cmd), dt);
                 for k in 0..2 {
                     assert!(
                         !stand.ema_outputs(k).limited,
@@ -319,18 +319,19 @@ impl PitchChain {
     fn of(c: &BenchConfig) -> Self {
         let a = &c.actuator[0];
         let t = &a.transmission;
-        let ratio = TAU / t.lead_m;
+        let ratio = TAU / t.lead_m();
+        let screw = t.compliant_screw();
         let mut chain = PitchChain {
             ratio,
-            rotor_kg_m2: a.motor.rotor_inertia_kg_m2,
+            rotor_kg_m2: a.motor.rotor_inertia_kg_m2(),
             pitch_inertia_kg_m2: c.stand.nozzle.inertia_about_gimbal_kg_m2[1],
             structure: a.structure_attach_m,
             nozzle: a.nozzle_attach_m,
-            screw_mass_kg: t.screw_mass_kg.unwrap_or(0.0),
-            coulomb_n: t.coulomb_friction_n.unwrap_or(0.0),
-            viscous_n_s_per_m: t.viscous_friction_n_s_per_m.unwrap_or(0.0),
-            efficiency_direct: t.efficiency_direct.or(t.efficiency).unwrap_or(1.0),
-            efficiency_back: t.efficiency_back.or(t.efficiency).unwrap_or(1.0),
+            screw_mass_kg: screw.and_then(|s| s.viscous).map_or(0.0, |v| v.screw_mass_kg),
+            coulomb_n: screw.and_then(|s| s.dry_friction).map_or(0.0, |f| f.coulomb_friction_n),
+            viscous_n_s_per_m: screw.and_then(|s| s.viscous).map_or(0.0, |v| v.viscous_friction_n_s_per_m),
+            efficiency_direct: screw.and_then(|s| s.efficiency).map_or(1.0, |e| e.efficiency_direct),
+            efficiency_back: screw.and_then(|s| s.efficiency).map_or(1.0, |e| e.efficiency_back),
             pendulum_n_m: c.stand.nozzle.mass_kg * c.stand.gravity_m_s2[0] * c.stand.nozzle.com_offset_m,
             speed_limit_rad_s: a.controller.speed_limit_rad_s,
             torque_limit_n_m: a.controller.torque_limit_n_m,
@@ -381,10 +382,10 @@ impl PitchChain {
 /// `c·P_ref/ω_ref`. Returns (friction, core + magnet).
 fn motor_loss_torques_n_m(c: &BenchConfig, w: f64) -> (f64, f64) {
     let m = &c.actuator[0].motor;
-    let Some(l) = m.losses.as_ref().filter(|_| m.level >= 3) else { return (0.0, 0.0) };
+    let Some(l) = m.losses() else { return (0.0, 0.0) };
     let friction = l.friction_ref_power_w * (w / l.friction_ref_speed_rad_s).powf(l.friction_exponent) / w;
-    let w_e = f64::from(m.pole_pairs.unwrap_or(1)) * w;
-    let v = m.flux_linkage_wb.unwrap_or(0.0) * w_e;
+    let w_e = f64::from(m.pole_pairs().unwrap_or(1)) * w;
+    let v = m.flux_linkage_wb().unwrap_or(0.0) * w_e;
     let core_w = l.core_ref_power_w
         * (l.core_hysteresis_ratio * l.core_ref_speed_rad_s / w_e + 1.0 - l.core_hysteresis_ratio)
         * (v / l.core_ref_voltage_v).powi(2);
@@ -415,7 +416,7 @@ fn slew_and_reverse(c: &BenchConfig, reverse_at_deg: f64) -> (Vec<Sample>, usize
     let mut stand = TestStand::new(&c.stand, &c.actuator).expect("valid stand");
     let at = |deg: f64| Vector2::new(deg.to_radians(), 0.0);
     for _ in 0..(1.0 / dt).round() as usize {
-        stand.step(strokes_from_angles(stand.geometry(), at(-5.0)), dt);
+        stand.step(&stroke_inputs(strokes_from_angles(stand.geometry(), at(-5.0))), dt);
     }
     let mut samples = Vec::new();
     let mut reversal = None;
@@ -424,7 +425,7 @@ fn slew_and_reverse(c: &BenchConfig, reverse_at_deg: f64) -> (Vec<Sample>, usize
             reversal = Some(i);
         }
         let target = if reversal.is_some() { -5.0 } else { 5.0 };
-        stand.step(strokes_from_angles(stand.geometry(), at(target)), dt);
+        stand.step(&stroke_inputs(strokes_from_angles(stand.geometry(), at(target))), dt);
         let o = stand.ema_outputs(0);
         samples.push(Sample {
             t_s: (i + 1) as f64 * dt,
@@ -502,7 +503,7 @@ fn check_rate_and_torque_limits(name: &str, c: &BenchConfig) {
     );
     assert!(peak <= w_max, "{name}: the rotor ran past the speed limit: {peak} rad/s");
     assert!(lower <= speed && speed <= upper, "{name}: plateau {speed} rad/s outside [{lower}, {upper}]");
-    let rate_tolerance = if c.actuator[0].transmission.level == 1 { 1e-9 } else { 5e-3 };
+    let rate_tolerance = if c.actuator[0].transmission.level() == 1 { 1e-9 } else { 5e-3 };
     assert!((rate * n / speed - 1.0).abs() < rate_tolerance, "{name}: stroke rate {rate} m/s vs speed {speed} rad/s");
     assert!(lower / n <= rate && rate <= upper / n, "{name}: stroke rate {rate} m/s outside the band");
 
@@ -532,7 +533,7 @@ fn check_rate_and_torque_limits(name: &str, c: &BenchConfig) {
         100.0 * (measured / with_delivered - 1.0)
     );
     assert!((measured / with_delivered - 1.0).abs() < 0.01, "{name}: {measured} rad/s² vs {with_delivered}");
-    let tolerance = if c.actuator[0].pde.level == 1 { 0.005 } else { 0.06 };
+    let tolerance = if c.actuator[0].pde.level() == 1 { 0.005 } else { 0.06 };
     assert!((measured / at_limit - 1.0).abs() < tolerance, "{name}: {measured} rad/s² vs {at_limit}");
 }
 

@@ -44,7 +44,7 @@ fn level_2_config() -> BenchConfig {
         );
     assert!(text.contains("pole_pairs = 3") && text.contains("current_loop_bandwidth_rad_s"), "the edit missed");
     let c = BenchConfig::from_toml(&text, "level2.toml").unwrap();
-    assert_eq!((c.actuator[0].pde.level, c.actuator[0].motor.level, c.actuator[1].motor.level), (3, 2, 1));
+    assert_eq!((c.actuator[0].pde.level(), c.actuator[0].motor.level(), c.actuator[1].motor.level()), (3, 2, 1));
     c
 }
 
@@ -55,7 +55,7 @@ fn bench_with(c: &BenchConfig, faults: &[FaultConfig]) -> TvcBench {
     let mut b =
         TvcBench::new(protocol, Mechanics::Stand(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
     let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
-    let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level, a.motor.level)).collect();
+    let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level(), a.motor.level())).collect();
     assert_eq!(FaultSet::check_models(faults, &names, &levels), None);
     b.set_faults(FaultSet::new(faults, &names, &db, c.loop_.period_s).unwrap());
     b
@@ -99,7 +99,7 @@ fn a_scheduled_open_phase_zeroes_that_phase_current_while_it_acts() {
 fn an_open_phase_on_a_torque_source_motor_is_refused_at_start() {
     let c = BenchConfig::embedded().unwrap();
     let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
-    let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level, a.motor.level)).collect();
+    let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level(), a.motor.level())).collect();
     let (i, why) = FaultSet::check_models(&[open_phase("EMA1", Some(Phase::B), Some(0.1), None)], &names, &levels)
         .expect("refused");
     assert_eq!(i, 0);

@@ -516,8 +516,8 @@ signals = [
 "#;
     let hifi = BenchConfig::from_file(&root().join("configs/callisto-hifi.toml")).unwrap();
     let m = &hifi.actuator[0].motor;
-    assert!(m.level >= 2);
-    let kt = 1.5 * f64::from(m.pole_pairs.unwrap()) * m.flux_linkage_wb.unwrap();
+    assert!(m.level() >= 2);
+    let kt = 1.5 * f64::from(m.pole_pairs().unwrap()) * m.flux_linkage_wb().unwrap();
     let ctx = |kt: [Option<f64>; 2]| test_context("current.toml", kt);
     let file = MappingFile::from_toml(mapping, "current.toml").unwrap();
     let kts = [hifi.actuator[0].torque_constant_n_m_per_a(), hifi.actuator[1].torque_constant_n_m_per_a()];

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 use vehicle_loop::config::{BenchConfig, VehicleConfig, VehicleMode};
-use vehicle_loop::stand::strokes_from_angles;
+use vehicle_loop::stand::{stroke_inputs, strokes_from_angles};
 use vehicle_loop::vehicle::Vehicle;
 
 const DT: f64 = 1e-4;
@@ -30,7 +30,7 @@ fn vehicle_cfg(c: &mut BenchConfig) -> &mut VehicleConfig {
 fn step_to(v: &mut Vehicle, pitch_deg: f64, yaw_deg: f64) {
     let q = Vector2::new(pitch_deg.to_radians(), yaw_deg.to_radians());
     let strokes = strokes_from_angles(v.geometry(), q);
-    v.step(strokes, DT);
+    v.step(&stroke_inputs(strokes), DT);
 }
 
 fn relative(a: Vector3<f64>, b: Vector3<f64>) -> f64 {

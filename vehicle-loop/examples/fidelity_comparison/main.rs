@@ -20,12 +20,12 @@ use std::error::Error;
 use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
 
-use ema_models::TransmissionParams;
+use ema_models::{Backlash, DryFriction, ScrewEfficiency, TransmissionParams};
 use linear_tf::LinearActuator;
 use nalgebra::Vector2;
 use plotters::prelude::*;
 use vehicle_loop::config::BenchConfig;
-use vehicle_loop::stand::{strokes_from_angles, TestStand};
+use vehicle_loop::stand::{stroke_inputs, strokes_from_angles, TestStand};
 
 /// Length of the profile, s.
 const DURATION_S: f64 = 8.0;
@@ -73,7 +73,7 @@ fn fly_stand(config: &BenchConfig) -> Result<Trace, Box<dyn Error>> {
         let c = command_deg(k as f64 * period);
         let strokes = strokes_from_angles(stand.geometry(), Vector2::new(c[0].to_radians(), c[1].to_radians()));
         for _ in 0..substeps {
-            stand.step(strokes, dt);
+            stand.step(&stroke_inputs(strokes), dt);
         }
         let q = stand.angles_rad();
         trace.t_s.push((k + 1) as f64 * period);
@@ -276,24 +276,29 @@ fn main() -> Result<(), Box<dyn Error>> {
     let hifi_lin = difference(&hifi, |i| linear.angles_deg[i]);
     let l1_cmd = difference(&level1, |i| command[i]);
     let l1_lin = difference(&level1, |i| linear.angles_deg[i]);
-    type Edit = fn(&mut TransmissionParams);
+    // The hifi screw is level 6: each variant edits one of its parts.
+    type Edit = fn(&mut DryFriction, &mut ScrewEfficiency, &mut Backlash);
     let variants: [(&str, Edit); 5] = [
-        ("no backlash (30 um -> 0)", |t| t.backlash_m = Some(0.0)),
-        ("no dry friction (F_C = F_S = 0)", |t| {
-            t.coulomb_friction_n = Some(0.0);
-            t.breakaway_friction_n = Some(0.0);
+        ("no backlash (30 um -> 0)", |_, _, b| b.backlash_m = 0.0),
+        ("no dry friction (F_C = F_S = 0)", |f, _, _| {
+            f.coulomb_friction_n = 0.0;
+            f.breakaway_friction_n = 0.0;
         }),
-        ("lossless screw (eta_d = eta_b = 1)", |t| {
-            t.efficiency_direct = Some(1.0);
-            t.efficiency_back = Some(1.0);
+        ("lossless screw (eta_d = eta_b = 1)", |_, e, _| {
+            e.efficiency_direct = 1.0;
+            e.efficiency_back = 1.0;
         }),
-        ("backlash x10 (300 um)", |t| t.backlash_m = t.backlash_m.map(|b| 10.0 * b)),
-        ("no preload spring in the play (k_p = 0)", |t| t.preload_stiffness_n_per_m = Some(0.0)),
+        ("backlash x10 (300 um)", |_, _, b| b.backlash_m *= 10.0),
+        ("no preload spring in the play (k_p = 0)", |_, _, b| b.preload_stiffness_n_per_m = 0.0),
     ];
     let mut variants_minus_linear_tf = Vec::new();
     for (name, edit) in variants {
         let mut c = hifi_config.clone();
-        c.actuator.iter_mut().for_each(|a| edit(&mut a.transmission));
+        for a in &mut c.actuator {
+            if let TransmissionParams::L6 { dry_friction, efficiency, backlash, .. } = &mut a.transmission {
+                edit(dry_friction, efficiency, backlash);
+            }
+        }
         let trace = fly_stand(&c)?;
         variants_minus_linear_tf.push((name.to_string(), difference(&trace, |i| linear.angles_deg[i])));
     }

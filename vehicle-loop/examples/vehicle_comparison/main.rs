@@ -28,7 +28,7 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector2, Vector3};
 use plotters::prelude::*;
 use vehicle_loop::config::{ActuatorConfig, BenchConfig, StandConfig, VehicleConfig};
 use vehicle_loop::slosh::cylinder_slosh;
-use vehicle_loop::stand::strokes_from_angles;
+use vehicle_loop::stand::{stroke_inputs, strokes_from_angles};
 use vehicle_loop::vehicle::{MassProperties, Vehicle, VehicleOutputs};
 
 const DURATION_S: f64 = 18.0;
@@ -122,7 +122,7 @@ fn fly(case: &Case, d: &Design, period: f64, substeps: u32) -> Result<Trace, Box
         let cmd = Vector2::new(sat(gain(d.inertia_y_kg_m2) * u(1)), sat(-gain(d.inertia_z_kg_m2) * u(2)));
         let strokes = strokes_from_angles(v.geometry(), cmd);
         for _ in 0..substeps {
-            v.step(strokes, dt);
+            v.step(&stroke_inputs(strokes), dt);
         }
         let o = v.outputs();
         let (e, _) = attitude_error(&o, t + period);
@@ -316,7 +316,9 @@ fn main() -> Result<(), Box<dyn Error>> {
     merge_engine(&mut rigid, &mut rigid_stand);
     let mut frictionless = hifi.actuator.clone();
     for t in frictionless.iter_mut().map(|a| &mut a.transmission) {
-        (t.coulomb_friction_n, t.breakaway_friction_n) = (Some(0.0), Some(0.0));
+        if let Some(f) = t.dry_friction_mut() {
+            (f.coulomb_friction_n, f.breakaway_friction_n) = (0.0, 0.0);
+        }
     }
     let cases: [Case; 6] = [
         ("A rigid body + level-1 EMAs", rigid, rigid_stand, flight.actuator.clone()),

@@ -1,0 +1,62 @@
+//! The checks every record uses, and the error they give: the field and why.
+
+use thiserror::Error;
+
+/// A parameter that cannot be used, with the dotted path of its field.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("{field}: {reason}")]
+pub struct ParamError {
+    /// Dotted field path, e.g. `motor.rotor_inertia_kg_m2`.
+    pub field: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+impl ParamError {
+    /// An error on `field`.
+    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        ParamError { field: field.into(), reason: reason.into() }
+    }
+    /// The same error with `prefix.` in front of its field path.
+    pub fn within(mut self, prefix: &str) -> Self {
+        self.field = format!("{prefix}.{}", self.field);
+        self
+    }
+}
+
+pub(crate) fn positive(field: &str, value: f64) -> Result<(), ParamError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::new(field, format!("must be a positive finite number, got {value}")))
+    }
+}
+
+pub(crate) fn only_level(field: &str, level: u8, implemented: &[u8]) -> Result<(), ParamError> {
+    if implemented.contains(&level) {
+        Ok(())
+    } else {
+        Err(ParamError::new(field, format!("level {level} is not available; implemented levels: {implemented:?}")))
+    }
+}
+
+/// A parameter that a level needs.
+pub(crate) fn required<T>(field: &str, value: Option<T>, level: u8) -> Result<T, ParamError> {
+    value.ok_or_else(|| ParamError::new(field, format!("is required by level {level}")))
+}
+
+pub(crate) fn share(field: &str, value: f64) -> Result<(), ParamError> {
+    if (0.0..=1.0).contains(&value) {
+        Ok(())
+    } else {
+        Err(ParamError::new(field, format!("must be in [0, 1], got {value}")))
+    }
+}
+
+pub(crate) fn non_negative(field: &str, value: f64) -> Result<(), ParamError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::new(field, format!("must be a finite number >= 0, got {value}")))
+    }
+}
