@@ -181,19 +181,24 @@ impl Ema {
 
     /// Act on what changed since the last input: a torque re-enabled restarts the
     /// controller with an empty integrator; a changed play or open phase is switched.
+    #[inline]
     fn take_switches(&mut self, input: &EmaInput) {
-        if input.torque_enabled && !self.torque_enabled {
-            self.controller.reset();
+        if input.torque_enabled != self.torque_enabled {
+            if input.torque_enabled {
+                self.controller.reset();
+            }
+            self.torque_enabled = input.torque_enabled;
         }
-        self.torque_enabled = input.torque_enabled;
         let faults = input.line_faults;
-        if faults.extra_backlash_m != self.faults.extra_backlash_m {
-            self.transmission.set_extra_backlash(faults.extra_backlash_m);
+        if faults != self.faults {
+            if faults.extra_backlash_m != self.faults.extra_backlash_m {
+                self.transmission.set_extra_backlash(faults.extra_backlash_m);
+            }
+            if faults.open_phase != self.faults.open_phase {
+                self.motor.set_open_phase(faults.open_phase);
+            }
+            self.faults = faults;
         }
-        if faults.open_phase != self.faults.open_phase {
-            self.motor.set_open_phase(faults.open_phase);
-        }
-        self.faults = faults;
     }
 
     /// Whether the last input enabled the torque.
