@@ -89,13 +89,13 @@ def test_bad_frames_are_counted_and_ignored(bench, dbc_path, config, period_s, v
     run.assert_common()  # includes rx.* == model counts, lockstep, no telemetry after bad SYNCs
 
     # 2. the command that held in each cycle (the simulator's log against the contract model)
-    cmd_log = np.array(run.signals["pitch_cmd_deg"])
+    cmd_log = np.array(run.signals["gimbal.pitch_cmd_deg"])
     want_cmd = np.array([c[0] for c in model.cycle_commands])
     assert want_cmd[NEW_CMD_AT - 1] == FIRST_DEG and want_cmd[NEW_CMD_AT] == NEW_DEG
     wrong = np.nonzero(np.abs(cmd_log - want_cmd) > 1e-9)[0]
     assert len(wrong) == 0, (f"pitch_cmd_deg differs from the last good command in {len(wrong)} cycles, "
                              f"first at cycle {wrong[0]}: {cmd_log[wrong[0]]} vs {want_cmd[wrong[0]]}")
-    assert np.all(np.abs(np.array(run.signals["yaw_cmd_deg"])) <= 1e-9)
+    assert np.all(np.abs(np.array(run.signals["gimbal.yaw_cmd_deg"])) <= 1e-9)
 
     # 3. the pitch on the bus keeps following the 1 deg command, then the new one
     pitch = run.state_series("Pitch")

@@ -83,11 +83,11 @@ def test_frames_decode_and_match_log(bench, dbc_path, period_s):
     # the values on the bus are the model values the simulator logged for the same cycle in
     # signals.csv, quantised to the DBC resolution (allowing one LSB, rounding mode unspecified)
     columns = {
-        "TVC_STATE": {"Pitch": "pitch_deg", "Yaw": "yaw_deg"},
-        "EMA1_STATUS": {"Stroke": "stroke1_mm", "StrokeRate": "stroke_rate1_mm_s", "MotorSpeed": "motor_speed1_rad_s",
-                        "MotorTorque": "motor_torque1_n_m", "Force": "force1_n"},
-        "EMA2_STATUS": {"Stroke": "stroke2_mm", "StrokeRate": "stroke_rate2_mm_s", "MotorSpeed": "motor_speed2_rad_s",
-                        "MotorTorque": "motor_torque2_n_m", "Force": "force2_n"},
+        "TVC_STATE": {"Pitch": "gimbal.pitch_meas_deg", "Yaw": "gimbal.yaw_meas_deg"},
+        "EMA1_STATUS": {"Stroke": "ema1.stroke_true_mm", "StrokeRate": "ema1.stroke_rate_mm_s", "MotorSpeed": "ema1.motor_speed_true_rad_s",
+                        "MotorTorque": "ema1.motor_torque_n_m", "Force": "ema1.force_true_n"},
+        "EMA2_STATUS": {"Stroke": "ema2.stroke_true_mm", "StrokeRate": "ema2.stroke_rate_mm_s", "MotorSpeed": "ema2.motor_speed_true_rad_s",
+                        "MotorTorque": "ema2.motor_torque_n_m", "Force": "ema2.force_true_n"},
     }
     sig_csv = run.signals
     quant_bad = []

@@ -88,8 +88,8 @@ def test_scheduled_and_switched_faults(tvc_hil_bin, vcan_iface, dbc_path, config
     assert len(babble) == 150 and set(babble) == set(range(900, 950)), f"{len(babble)} babble frames in {set(babble)}"
 
     # The bias: the reading holds the command, the true stroke is 1 mm short (settled, the end).
-    cmd_mm = np.array(run.signals["stroke1_cmd_mm"][-100:])
-    true_mm = np.array(run.signals["stroke1_mm"][-100:])
+    cmd_mm = np.array(run.signals["ema1.stroke_cmd_mm"][-100:])
+    true_mm = np.array(run.signals["ema1.stroke_true_mm"][-100:])
     assert np.max(np.abs(true_mm - (cmd_mm - 1.0))) < 0.005, "true stroke = command - bias"
     reading = [r.signals["Stroke"] for r in bench.frames("EMA1_STATUS", CYCLES - 100, CYCLES)]
     assert max(abs(v - cmd_mm[-1]) for v in reading) <= 0.01 + 1e-9, f"reading {reading[:3]} vs command {cmd_mm[-1]}"

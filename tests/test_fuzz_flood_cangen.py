@@ -206,9 +206,9 @@ def test_a_cangen_flood_is_counted_exactly_and_commands_are_served(
     state_gap = largest_gap([bus.time_of(i) for i in own_at if bus.tokens[i].startswith(TVC_STATE_TOKEN)], span)
     assert state_gap <= MAX_STATE_GAP_S, f"no TVC_STATE for {state_gap:.3f} s during the flood"
 
-    sig = read_signals(out, ["cycle", "pitch_cmd_deg", "yaw_cmd_deg", "pitch_deg", "yaw_deg"])
+    sig = read_signals(out, ["cycle", "gimbal.pitch_cmd_deg", "gimbal.yaw_cmd_deg", "gimbal.pitch_meas_deg", "gimbal.yaw_meas_deg"])
     assert len(sig["cycle"]) == summary["cycles"], (len(sig["cycle"]), summary["cycles"])
-    held = list(zip(sig["pitch_cmd_deg"].tolist(), sig["yaw_cmd_deg"].tolist()))
+    held = list(zip(sig["gimbal.pitch_cmd_deg"].tolist(), sig["gimbal.yaw_cmd_deg"].tolist()))
     foreign = {c for c in set(held) if c != (0.0, 0.0) and peer_command(c) is None}
     random_accepted = sum(1 for tok, kind in zip(read, kinds) if kind == "cmd_accepted" and tok not in peer_count)
     assert len(foreign) <= random_accepted, f"commands in force the peer never sent: {sorted(foreign)[:5]}"
@@ -219,10 +219,10 @@ def test_a_cangen_flood_is_counted_exactly_and_commands_are_served(
             continue
         checked += 1
         k = end - 1
-        err = max(abs(sig["pitch_deg"][k] - cmd[0]), abs(sig["yaw_deg"][k] - cmd[1]))
+        err = max(abs(sig["gimbal.pitch_meas_deg"][k] - cmd[0]), abs(sig["gimbal.yaw_meas_deg"][k] - cmd[1]))
         worst = max(worst, float(err))
         if err > TRACK_TOL_DEG:
-            far.append((int(sig["cycle"][k]), cmd, float(sig["pitch_deg"][k]), float(sig["yaw_deg"][k])))
+            far.append((int(sig["cycle"][k]), cmd, float(sig["gimbal.pitch_meas_deg"][k]), float(sig["gimbal.yaw_meas_deg"][k])))
     phases = int(FLOOD_S // PHASE_S)
     assert checked >= phases - 2 and not far, f"{checked} settled stretches checked of ~{phases}; off: {far[:5]}"
 

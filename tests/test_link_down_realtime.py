@@ -284,13 +284,13 @@ def test_the_realtime_loop_runs_through_the_interface_going_down_and_up(
     assert got_rx == model.counts, f"simulator {got_rx}\ncontract  {model.counts} (fed the {len(read)} commands it read)"
 
     # -- the command sent after the outage is served ---------------------------------------------
-    cmd = np.array(sig["pitch_cmd_deg"])
+    cmd = np.array(sig["gimbal.pitch_cmd_deg"])
     stepped = np.nonzero(cmd == STEP_DEG)[0]
     assert len(stepped), "the step command never reached the simulator"
     k0 = int(stepped[0])
     assert np.all(cmd[:k0] == 0.0) and np.all(cmd[k0:] == STEP_DEG), "the command in force is not 0 then the step"
     assert k0 > gap_last, f"the step acted from cycle {k0}, inside the outage {gap_first}..{gap_last}"
-    assert np.all(np.array(sig["yaw_cmd_deg"]) == 0.0)
+    assert np.all(np.array(sig["gimbal.yaw_cmd_deg"]) == 0.0)
     pitch = {k: d["Pitch"] for k, d in state_sig.items()}
     yaw = np.array([d["Yaw"] for d in state_sig.values()])
     before = np.array([p for k, p in pitch.items() if k < k0])

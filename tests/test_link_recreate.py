@@ -95,7 +95,7 @@ def test_the_run_survives_the_interface_being_deleted_and_recreated(tvc_hil_bin,
     assert "restarts, 1 reopened" in result.stdout, result.stdout
 
     # The commands after the outage are served, from the cycle they were sent in.
-    cmd = np.array(run.signals["pitch_cmd_deg"])
+    cmd = np.array(run.signals["gimbal.pitch_cmd_deg"])
     assert np.all(cmd[:GONE_AT] == 0.0) and np.all(cmd[GONE_AT:] == STEP_DEG), cmd
     pitch = run.state_series("Pitch")
     assert np.max(np.abs(pitch[:GONE_AT])) <= 0.01, pitch[:GONE_AT]

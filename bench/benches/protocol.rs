@@ -7,8 +7,9 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use bench::mapping::{MappedProtocol, MappingContext, MappingFile, SimSignals};
-use bench::protocol::{BenchProtocol, EmaStatus};
+use bench::mapping::{MappedProtocol, MappingContext, MappingFile};
+use bench::protocol::{Protocol, ReferenceProtocol};
+use bench::signals::Snapshot;
 use can_protocol::{Database, E2eSender, Frame, TVC_BENCH_DBC};
 use hil_core::RxFrame;
 
@@ -35,7 +36,7 @@ fn main() {
 
     // Reference protocol: one TVC_CMD in, TVC_STATE every cycle and the EMA statuses when due.
     let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
-    let mut p = BenchProtocol::new(db.clone(), 0.001, 2).unwrap();
+    let mut p = ReferenceProtocol::new(db.clone(), 0.001, 2).unwrap();
     let cmd = db.message("TVC_CMD").unwrap();
     let mut sender = E2eSender::default();
     let commands: Vec<Frame> = (0..16)
@@ -46,7 +47,11 @@ fn main() {
             f
         })
         .collect();
-    let status = [EmaStatus { stroke_mm: 12.3, stroke_rate_mm_s: -4.5, ..EmaStatus::default() }; 2];
+    let mut snapshot = Snapshot { gimbal_meas_deg: [1.0, -0.5], ..Snapshot::default() };
+    for k in 0..2 {
+        snapshot.meas[k].stroke_m = 0.0123;
+        snapshot.ema[k].stroke_rate_m_s = -0.0045;
+    }
     let mut sent = 0u64;
     let mut n = 0usize;
     report(
@@ -55,7 +60,7 @@ fn main() {
             let rx = RxFrame { frame: commands[n % 16], timestamp_ns: None };
             n += 1;
             black_box(p.receive(black_box(&rx)));
-            p.telemetry(k, 1.0, -0.5, false, &status, None, &mut |f| {
+            p.transmit(&Snapshot { cycle: k, ..snapshot }, &mut |f| {
                 black_box(f);
                 sent += 1;
             });
@@ -83,10 +88,10 @@ fn main() {
             f
         })
         .collect();
-    let mut sim = SimSignals::default();
-    sim.ema[0].stroke_m = 0.0123;
-    sim.ema[0].motor_angle_rad = 17.0;
-    sim.ema[1].force_n = -2500.0;
+    let mut sim = Snapshot::default();
+    sim.meas[0].stroke_m = 0.0123;
+    sim.meas[0].motor_angle_rad = 17.0;
+    sim.meas[1].force_n = -2500.0;
     // The frames' counters run on across the timed runs (each run starts its cycles at 0).
     let mut n = 0usize;
     report(
@@ -96,7 +101,8 @@ fn main() {
             n += 1;
             black_box(p.receive(black_box(&rx)));
             sim.time_s = (k + 1) as f64 * 0.001;
-            p.transmit(k, black_box(&sim), &mut |f| {
+            sim.cycle = k;
+            p.transmit(black_box(&sim), &mut |f| {
                 black_box(f);
                 sent += 1;
             });

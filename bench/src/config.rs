@@ -231,8 +231,7 @@ impl ActuatorConfig {
     /// The motor's torque constant `1.5·p·ψ_m`, N·m/A (amplitude-invariant dq, i_d = 0), for a
     /// motor with windings (level 2 or 3); None for a level-1 torque source.
     pub fn torque_constant_n_m_per_a(&self) -> Option<f64> {
-        let m = &self.motor;
-        (m.level >= 2).then(|| 1.5 * f64::from(m.pole_pairs.unwrap_or(1)) * m.flux_linkage_wb.unwrap_or(0.0))
+        self.motor.torque_constant_n_m_per_a()
     }
 
     /// What the mechanics needs of this actuator: attach points and component models.
@@ -341,12 +340,24 @@ pub(crate) fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, file: &str)
     })?;
     serde_path_to_error::deserialize(deserializer).map_err(|e| {
         let key = e.path().to_string();
-        ConfigError::Key {
-            file: file.to_string(),
-            key: if key.is_empty() || key == "." { "(top level)".to_string() } else { key },
-            reason: one_line(&e.into_inner().to_string()),
+        let key = if key.is_empty() || key == "." { "(top level)".to_string() } else { key };
+        let inner = e.into_inner();
+        // A record checked as it is read (a fidelity level's fields) says which field:
+        // `field: reason`. Name it in the key, as every other key error does.
+        match inner.message().split_once(": ") {
+            Some((field, why)) if is_field_path(field) && key != "(top level)" => {
+                ConfigError::Key { file: file.to_string(), key: format!("{key}.{field}"), reason: why.to_string() }
+            }
+            _ => ConfigError::Key { file: file.to_string(), key, reason: one_line(&inner.to_string()) },
         }
     })
+}
+
+/// `name`, `name.inner` or `name[3]`: the field path a parameter error starts with.
+fn is_field_path(text: &str) -> bool {
+    !text.is_empty()
+        && text.chars().next().is_some_and(|c| c.is_ascii_lowercase())
+        && text.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || "_.[]".contains(c))
 }
 
 impl BenchConfig {
@@ -435,7 +446,7 @@ impl BenchConfig {
                 return Err(ParamError::new(format!("{at}.structure_attach_m"), "attach points must be finite"));
             }
             a.ema_params().validate().map_err(|e| e.within(&at))?;
-            if a.cut_point == CutPoint::DriveVoltage && a.motor.level < 2 {
+            if a.cut_point == CutPoint::DriveVoltage && a.motor.level() < 2 {
                 return Err(ParamError::new(
                     format!("{at}.cut_point"),
                     "drive_voltage needs a motor with windings (motor.level 2 or 3)",
@@ -581,6 +592,18 @@ mod tests {
         let c = BenchConfig::from_toml(&text, "x.toml").unwrap();
         assert_eq!(c.actuator[0].cut_point, CutPoint::EmaController);
         assert_eq!(c.actuator[1].cut_point, CutPoint::FlightComputer);
+    }
+
+    /// A field a fidelity level needs, missing, and a level that does not exist: the key is
+    /// the field's own, as for every other key error.
+    #[test]
+    fn a_level_field_missing_and_an_unknown_level_name_the_field() {
+        let pwm = include_str!("../../configs/callisto-pwm.toml");
+        let text = pwm.replacen("carrier_frequency_hz = 20000.0", "", 1);
+        let msg = BenchConfig::from_toml(&text, "pwm.toml").unwrap_err().to_string();
+        assert_eq!(msg, "pwm.toml: key `actuator[0].pde.carrier_frequency_hz`: is required by level 4");
+        let msg = error_for(|t| t.replacen("level = 1", "level = 7", 1));
+        assert!(msg.contains("key `actuator[0].") && msg.contains(".level`: level 7 is not available"), "{msg}");
     }
 
     #[test]

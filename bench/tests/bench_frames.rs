@@ -1,20 +1,23 @@
 //! The bench's read path against hostile and malformed input, without any bus:
 //! frames go straight into the system, as the loop would hand them over.
 
+mod common;
+
 use bench::config::BenchConfig;
-use bench::protocol::BenchProtocol;
 use bench::system::TvcBench;
 use can_protocol::{CanId, Database, E2eSender, Frame, TVC_BENCH_DBC};
 use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
 use proptest::prelude::*;
-use vehicle_loop::stand::TestStand;
+
+/// The embedded default as `edit` changes it.
+fn bench_with(edit: impl FnOnce(&mut BenchConfig)) -> TvcBench {
+    let mut c = BenchConfig::embedded().unwrap();
+    edit(&mut c);
+    common::build(&c)
+}
 
 fn bench() -> TvcBench {
-    let c = BenchConfig::embedded().unwrap();
-    let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
-    let protocol = BenchProtocol::new(db, c.loop_.period_s, c.bus.max_counter_jump).unwrap();
-    let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
-    TvcBench::new(protocol, Box::new(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps)
+    bench_with(|_| {})
 }
 
 struct Fc {
@@ -141,7 +144,7 @@ fn the_loop_status_goes_out_every_hundred_cycles_when_asked() {
     };
     let mut b = bench();
     assert!(frames_of(&mut b, 0, &status).is_empty(), "sent without being asked");
-    b.send_loop_status(true);
+    let mut b = common::build_reporting_loop_status(&BenchConfig::embedded().unwrap());
     let mut receiver = can_protocol::E2eReceiver::new(1);
     let mut sent = Vec::new();
     for cycle in 0..250 {
@@ -163,12 +166,11 @@ fn the_loop_status_goes_out_every_hundred_cycles_when_asked() {
 /// with the same seeded noise send the same frames.
 #[test]
 fn stroke_sensors_shape_what_the_telemetry_reports() {
-    use ema_models::sensor::{Sensor, SensorParams};
+    use ema_models::sensor::SensorParams;
     let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
     let status = [db.message("EMA1_STATUS").unwrap().clone(), db.message("EMA2_STATUS").unwrap().clone()];
     let biased = SensorParams { bias: Some(1e-3), ..Default::default() };
-    let mut b = bench();
-    b.set_stroke_sensors([Some(Sensor::new(&biased, 1e-3, 0.0).unwrap()), None]);
+    let mut b = bench_with(|c| c.actuator[0].stroke_sensor = Some(biased));
     let mut fc = Fc::new();
     b.on_frame(&rx(fc.command(2.0, -1.0)));
     let mut tx = TxQueue::with_capacity(16);
@@ -177,7 +179,7 @@ fn stroke_sensors_shape_what_the_telemetry_reports() {
         tx.clear();
         b.write(k, &LoopStatus::default(), &mut tx);
     }
-    let truth = b.stand().strokes_m();
+    let truth = b.mechanics().strokes_m();
     for (i, (m, offset)) in status.iter().zip([1e-3, 0.0]).enumerate() {
         let frame = tx.frames().iter().find(|f| f.id() == m.id).expect("a status frame in cycle 45");
         let stroke_mm = m.signal("Stroke").unwrap().decode(frame.data());
@@ -186,8 +188,7 @@ fn stroke_sensors_shape_what_the_telemetry_reports() {
     }
     let noisy = SensorParams { noise_std: Some(1e-4), seed: Some(42), ..Default::default() };
     let frames = || {
-        let mut b = bench();
-        b.set_stroke_sensors([Some(Sensor::new(&noisy, 1e-3, 0.0).unwrap()), None]);
+        let mut b = bench_with(|c| c.actuator[0].stroke_sensor = Some(noisy.clone()));
         let mut out = Vec::new();
         let mut tx = TxQueue::with_capacity(16);
         for k in 0..20 {
@@ -224,8 +225,7 @@ fn cycle(b: &mut TvcBench, k: u64, frames: &[Frame]) -> (f64, f64, u64) {
 fn the_watchdog_trips_after_its_timeout_and_the_next_command_ends_it() {
     use bench::config::{SafeAction, WatchdogConfig};
     for action in [SafeAction::Neutral, SafeAction::Hold, SafeAction::ZeroTorque] {
-        let mut b = bench();
-        b.set_watchdog(&WatchdogConfig { command_timeout_s: 0.05, safe_action: action }, 1e-3);
+        let mut b = bench_with(|c| c.watchdog = Some(WatchdogConfig { command_timeout_s: 0.05, safe_action: action }));
         let mut fc = Fc::new();
         // No command yet: not armed, however long.
         for k in 0..100 {
@@ -262,7 +262,7 @@ fn the_watchdog_trips_after_its_timeout_and_the_next_command_ends_it() {
             // No torque: the nozzle hangs in gravity (stand gravity along its axis, so it
             // stays near where it was, but nothing holds it: the actuators report no torque).
             SafeAction::ZeroTorque => {
-                assert!(b.stand().emas().iter().all(|e| e.outputs().motor_torque_n_m == 0.0));
+                assert!(b.mechanics().emas().iter().all(|e| e.outputs().motor_torque_n_m == 0.0));
             }
         }
         // A valid command ends it (the counter jumped: the first frame resynchronises, the
@@ -274,7 +274,7 @@ fn the_watchdog_trips_after_its_timeout_and_the_next_command_ends_it() {
         assert_eq!((w.trips, w.recoveries, w.tripped), (1, 1, false), "{w:?}");
         if action == SafeAction::ZeroTorque {
             cycle(&mut b, 1452, &[fc.command(0.5, 0.5)]);
-            assert!(b.stand().emas().iter().any(|e| e.outputs().torque_demand_n_m != 0.0));
+            assert!(b.mechanics().emas().iter().any(|e| e.outputs().torque_demand_n_m != 0.0));
         }
     }
 }
@@ -297,11 +297,7 @@ mod faults {
     }
 
     fn with_faults(configs: &[FaultConfig]) -> TvcBench {
-        let mut b = bench();
-        let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
-        let names = vec!["EMA1".to_string(), "EMA2".to_string()];
-        b.set_faults(FaultSet::new(configs, &names, &db, 1e-3).unwrap());
-        b
+        bench_with(|c| c.fault = configs.to_vec())
     }
 
     /// Run `cycles` cycles from `start` holding a command; returns every frame sent per cycle.
@@ -332,10 +328,10 @@ mod faults {
         let mut fc = Fc::new();
         let sent = hold(&mut b, &mut fc, 0, 1500, 1.0);
         let cmd_m = vehicle_loop::gimbal::strokes_from_angles(
-            b.stand().geometry(),
+            b.mechanics().geometry(),
             nalgebra::Vector2::new(1f64.to_radians(), 0.0),
         )[0];
-        let truth = b.stand().strokes_m()[0];
+        let truth = b.mechanics().strokes_m()[0];
         assert!((truth - (cmd_m - bias)).abs() < 2e-6, "true {truth} vs {}", cmd_m - bias);
         let reported = sent.iter().rev().find_map(|f| stroke_of(f, 0x201)).unwrap() * 1e-3;
         assert!((reported - cmd_m).abs() < 1e-5, "reported {reported} vs command {cmd_m}");
@@ -354,13 +350,13 @@ mod faults {
         ]);
         let mut fc = Fc::new();
         let before = hold(&mut b, &mut fc, 0, 600, 1.0);
-        let stuck_at = b.stand().strokes_m()[0];
+        let stuck_at = b.mechanics().strokes_m()[0];
         let during = hold(&mut b, &mut fc, 600, 100, 2.0);
         for frames in during.iter().filter(|f| stroke_of(f, 0x201).is_some()) {
             assert!((stroke_of(frames, 0x201).unwrap() * 1e-3 - stuck_at).abs() < 1e-5);
             assert_eq!(stroke_of(frames, 0x202).unwrap(), 0.0, "dropout reads zero");
         }
-        assert!(b.stand().strokes_m()[0] > stuck_at + 5e-3, "the loop chases a reading that never moves");
+        assert!(b.mechanics().strokes_m()[0] > stuck_at + 5e-3, "the loop chases a reading that never moves");
         let after = hold(&mut b, &mut fc, 700, 200, 2.0);
         assert_ne!(after.iter().rev().find_map(|f| stroke_of(f, 0x202)).unwrap(), 0.0, "the dropout ended at 0.8 s");
         assert!(before.len() == 600);
@@ -376,12 +372,16 @@ mod faults {
         ]);
         let mut fc = Fc::new();
         hold(&mut b, &mut fc, 0, 500, 1.0);
-        let at = b.stand().strokes_m()[0];
+        let at = b.mechanics().strokes_m()[0];
         hold(&mut b, &mut fc, 500, 500, -2.0);
-        assert!((b.stand().strokes_m()[0] - at).abs() < 1e-4, "jammed at {at}, now {}", b.stand().strokes_m()[0]);
-        assert_eq!(b.stand().emas()[1].outputs().motor_torque_n_m, 0.0);
+        assert!(
+            (b.mechanics().strokes_m()[0] - at).abs() < 1e-4,
+            "jammed at {at}, now {}",
+            b.mechanics().strokes_m()[0]
+        );
+        assert_eq!(b.mechanics().emas()[1].outputs().motor_torque_n_m, 0.0);
         // The controller pushes against the seized screw in vain, its speed demand saturated.
-        let t = b.stand().emas()[0].outputs();
+        let t = b.mechanics().emas()[0].outputs();
         assert!(t.limited && t.motor_torque_n_m < -10.0 && t.stroke_rate_m_s.abs() < 1e-9, "{t:?}");
     }
 

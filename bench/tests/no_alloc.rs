@@ -5,19 +5,17 @@
 //! report allocate the same in both; any per-cycle allocation would show as a difference
 //! of at least the extra cycles.
 
+mod common;
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::path::Path;
 use std::time::Duration;
 
 use bench::config::BenchConfig;
-use bench::protocol::BenchProtocol;
-use bench::system::TvcBench;
 use can_protocol::{Database, TVC_BENCH_DBC};
 use hil_core::log::{LogLayout, LogWriter};
 use hil_core::{ClockMode, LoopbackBus, OverrunPolicy, RunLimits, Runner, RunnerOptions, StopReason};
-use vehicle_loop::mechanics::new_mechanics;
-use vehicle_loop::stand::TestStand;
 
 struct CountingAllocator;
 
@@ -73,16 +71,10 @@ fn allocations_in_run_with(config: &str, extra: &str, cycles: u64) -> u64 {
     let substeps = (200e-6 / substep_s).round().max(1.0) as u32;
     let period_s = substep_s * f64::from(substeps);
     let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
-    let protocol = BenchProtocol::new(db.clone(), period_s, c.bus.max_counter_jump).unwrap();
-    let stand = new_mechanics(&c.stand, c.vehicle.as_ref(), &c.actuator_params()).unwrap();
-    let mut bench = TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, period_s, substeps);
-    if let Some(w) = &c.watchdog {
-        bench.set_watchdog(w, period_s);
-    }
-    if !c.fault.is_empty() {
-        let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
-        bench.set_faults(bench::faults::FaultSet::new(&c.fault, &names, &db, period_s).unwrap());
-    }
+    let mut c = c;
+    (c.loop_.period_s, c.loop_.substeps) = (period_s, substeps);
+    // Built as `tvc-hil run` builds it, its watchdog and faults armed.
+    let mut bench = common::build_on(&c, &db);
     let dir = std::env::temp_dir().join(format!("tvc-hil-no-alloc-{}-{cycles}", std::process::id()));
     let layout = LogLayout {
         dir: dir.clone(),
@@ -230,10 +222,10 @@ fn allocations_in_mapped_run(cycles: u64) -> u64 {
         file: "acme-ema-fd.toml",
     };
     // Rates are checked against the period: the 10 ms message is 50 periods of 200 µs.
-    let protocol = MappedProtocol::new(db.clone(), &mapping, ctx).unwrap();
-    let stand = Box::new(TestStand::new(&c.stand, &c.actuator_params()).unwrap());
-    let mut bench = TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, period_s, substeps);
-    bench.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
+    MappedProtocol::new(db.clone(), &mapping, ctx).expect("the mapping resolves at this period");
+    let mut c = c;
+    (c.loop_.period_s, c.loop_.substeps) = (period_s, substeps);
+    let mut bench = common::build_on(&c, &db);
     let frames: Vec<can_protocol::Frame> = P1_VECTORS
         .iter()
         .find(|v| v.0 == "ACT_DEMAND" && v.2 == DataIdMode::Nibble)

@@ -3,14 +3,15 @@
 //! phase reads exactly zero current in the actuator's outputs while the fault acts and
 //! carries current again once it clears; and the scenario's `phase` key is checked.
 
+mod common;
+
 use bench::config::{BenchConfig, DEFAULT_CONFIG_TOML};
 use bench::faults::{FaultConfig, FaultKind, FaultSet};
-use bench::protocol::{BenchProtocol, TvcCommand};
+use bench::protocol::TvcCommand;
 use bench::system::TvcBench;
 use can_protocol::{Database, TVC_BENCH_DBC};
 use ema_models::Phase;
 use hil_core::{BenchSystem, LoopStatus, TxQueue};
-use vehicle_loop::stand::TestStand;
 
 fn open_phase(target: &str, phase: Option<Phase>, at_s: Option<f64>, until_s: Option<f64>) -> FaultConfig {
     FaultConfig {
@@ -42,21 +43,16 @@ fn level_2_config() -> BenchConfig {
         );
     assert!(text.contains("pole_pairs = 3") && text.contains("current_loop_bandwidth_rad_s"), "the edit missed");
     let c = BenchConfig::from_toml(&text, "level2.toml").unwrap();
-    assert_eq!((c.actuator[0].pde.level, c.actuator[0].motor.level, c.actuator[1].motor.level), (3, 2, 1));
+    assert_eq!((c.actuator[0].pde.level(), c.actuator[0].motor.level(), c.actuator[1].motor.level()), (3, 2, 1));
     c
 }
 
 fn bench_with(c: &BenchConfig, faults: &[FaultConfig]) -> TvcBench {
-    let db = Database::from_dbc_str(TVC_BENCH_DBC).unwrap();
-    let protocol = BenchProtocol::new(db.clone(), c.loop_.period_s, c.bus.max_counter_jump).unwrap();
-    let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
-    let mut b =
-        TvcBench::new(protocol, Box::new(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
     let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
-    let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level, a.motor.level)).collect();
+    let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level(), a.motor.level())).collect();
     assert_eq!(FaultSet::check_models(faults, &names, &levels), None);
-    b.set_faults(FaultSet::new(faults, &names, &db, c.loop_.period_s).unwrap());
-    b
+    let c = BenchConfig { fault: faults.to_vec(), ..c.clone() };
+    common::build(&c)
 }
 
 /// Scheduled from 0.3 s to 0.6 s on EMA1's motor 2 (1 kHz loop, 100 µs physics step) while
@@ -75,7 +71,7 @@ fn a_scheduled_open_phase_zeroes_that_phase_current_while_it_acts() {
         b.update(k);
         tx.clear();
         b.write(k, &LoopStatus::default(), &mut tx);
-        let i = b.stand().emas()[0].outputs().phase_currents_a;
+        let i = b.mechanics().emas()[0].outputs().phase_currents_a;
         match k {
             0..300 => a_before = a_before.max(i[0].abs()),
             300..600 => {
@@ -97,7 +93,7 @@ fn a_scheduled_open_phase_zeroes_that_phase_current_while_it_acts() {
 fn an_open_phase_on_a_torque_source_motor_is_refused_at_start() {
     let c = BenchConfig::embedded().unwrap();
     let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
-    let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level, a.motor.level)).collect();
+    let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level(), a.motor.level())).collect();
     let (i, why) = FaultSet::check_models(&[open_phase("EMA1", Some(Phase::B), Some(0.1), None)], &names, &levels)
         .expect("refused");
     assert_eq!(i, 0);

@@ -5,15 +5,18 @@
 //! The received frames are the independent vectors of can-protocol's profile-1 test:
 //! cantools encoded them and the `autosar-e2e` package protected them.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use bench::config::{BenchConfig, ConfigError};
-use bench::mapping::{MappedProtocol, MappingContext, MappingFile, SimSignals};
-use bench::system::{BoardSensors, TvcBench};
+use bench::mapping::{MappedProtocol, MappingContext, MappingFile};
+use bench::protocol::Protocol;
+use bench::signals::Snapshot;
+use bench::system::TvcBench;
 use can_protocol::{CanId, DataIdMode, Database, Frame};
 use hil_core::{BenchSystem, FrameKind, LoopStatus, RxFrame, TxQueue};
 use proptest::prelude::*;
-use vehicle_loop::stand::TestStand;
 
 include!("../../can-protocol/tests/data/e2e_p1_vectors.rs");
 
@@ -55,13 +58,7 @@ fn resolve(text: &str) -> Result<MappedProtocol, ConfigError> {
 }
 
 fn acme_bench() -> TvcBench {
-    let c = acme_config();
-    let protocol = resolve(&acme_mapping_text()).expect("the example mapping resolves");
-    let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
-    let mut b =
-        TvcBench::new(protocol, Box::new(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
-    b.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
-    b
+    common::build_on(&acme_config(), &acme_db())
 }
 
 /// The 15 ACT_DEMAND frames (TqDemAxisA 1.234 N·m, TqDemAxisB −0.5 N·m) protected in
@@ -93,7 +90,7 @@ fn the_boards_demand_frames_pace_the_bench_and_drive_both_actuators() {
         let (kinds, _) = cycle(&mut b, k as u64, &[f]);
         assert_eq!(kinds, [FrameKind::Sync], "frame {k} is accepted and starts the cycle");
         // The DBC carries 0.001 N·m steps: 1.234 and −0.5 are exact codes.
-        let demand = [0, 1].map(|a| b.stand().ema_outputs(a).torque_demand_n_m);
+        let demand = [0, 1].map(|a| b.mechanics().ema_outputs(a).torque_demand_n_m);
         assert!((demand[0] - 1.234).abs() < 1e-9 && (demand[1] + 0.5).abs() < 1e-9, "{demand:?}");
     }
     let c = b.protocol().counters();
@@ -147,7 +144,7 @@ fn feedback_frames_carry_the_mapped_quantities_in_the_boards_units() {
         assert_eq!(s("SimStatus"), 2.0);
         assert_eq!(s("AliveCnt"), (k % 15) as f64, "profile 1 counts 0..=14");
         for (axis, ema) in [("A", 0), ("B", 1)] {
-            let o = b.stand().ema_outputs(ema);
+            let o = b.mechanics().ema_outputs(ema);
             let counts = (o.motor_angle_rad.rem_euclid(std::f64::consts::TAU) * 65536.0 / std::f64::consts::TAU)
                 .round()
                 .rem_euclid(65536.0);
@@ -168,7 +165,7 @@ fn feedback_frames_carry_the_mapped_quantities_in_the_boards_units() {
     }
     assert_eq!(slow_cycles, [0, 10, 20, 30, 40, 50], "every 10 ms");
     // The demands moved the actuators: the feedback is not trivially zero.
-    assert!(b.stand().ema_outputs(0).stroke_m > 1e-5);
+    assert!(b.mechanics().ema_outputs(0).stroke_m > 1e-5);
     assert_eq!(b.protocol().tx_clamped(), 0);
 }
 
@@ -200,8 +197,8 @@ signals = [
 [[tx]]
 message = "OUT"
 signals = [
-    { signal = "Angle", from = "ema1.resolver_rad", scale = 10430.378350470453, wrap = true },
-    { signal = "Stroke", from = "ema1.stroke_m", scale = 1000.0, offset = 2.0 },
+    { signal = "Angle", from = "ema1.resolver_meas_rad", scale = 10430.378350470453, wrap = true },
+    { signal = "Stroke", from = "ema1.stroke_meas_m", scale = 1000.0, offset = 2.0 },
     { signal = "Mode", constant = 7 },
     { signal = "Time", from = "time_s" },
 ]
@@ -228,15 +225,15 @@ fn scaling_offsets_wrapping_constants_and_rates() {
     let mut p = small(SMALL_MAPPING).unwrap();
     let db = p.database().clone();
     let out = db.message("OUT").unwrap();
-    let mut sim = SimSignals { time_s: 1.25, ..SimSignals::default() };
+    let mut sim = Snapshot { time_s: 1.25, ..Snapshot::default() };
     let tau = std::f64::consts::TAU;
     for (angle, counts) in
         [(tau - 1e-7, 0.0), (tau * 0.5, 32768.0), (3.0 * tau + 0.25 * tau, 16384.0), (-0.25 * tau, 49152.0)]
     {
-        sim.ema[0].motor_angle_rad = angle;
-        sim.ema[0].stroke_m = 0.0123;
+        sim.meas[0].motor_angle_rad = angle;
+        sim.meas[0].stroke_m = 0.0123;
         let mut sent = Vec::new();
-        p.transmit(0, &sim, &mut |f| sent.push(f));
+        p.transmit(&sim, &mut |f| sent.push(f));
         let f = sent.iter().find(|f| f.id() == out.id).unwrap();
         let s = |n: &str| out.signal(n).unwrap().decode(f.data());
         assert_eq!(s("Angle"), counts, "angle {angle}: wrapped, never clamped");
@@ -246,15 +243,15 @@ fn scaling_offsets_wrapping_constants_and_rates() {
         assert!((s("Time") - 1.25).abs() < 1e-9);
     }
     assert_eq!(p.tx_clamped(), 0);
-    sim.ema[0].stroke_m = 1.0; // 1002 > the DBC's 100: clamped and counted
-    p.transmit(0, &sim, &mut |_| {});
+    sim.meas[0].stroke_m = 1.0; // 1002 > the DBC's 100: clamped and counted
+    p.transmit(&sim, &mut |_| {});
     assert_eq!(p.tx_clamped(), 1);
 
     // Rates: SLOW1 every 4 cycles from its GenMsgCycleTime, SLOW2 every 4 from period_ms;
     // the second slow message is put one cycle later than the first.
     let mut seen: Vec<(u64, &str)> = Vec::new();
     for cycle in 0..12 {
-        p.transmit(cycle, &sim, &mut |f| {
+        p.transmit(&Snapshot { cycle, ..sim }, &mut |f| {
             let name = db.messages[db.index_of_id(f.id()).unwrap()].name.as_str();
             if name != "OUT" {
                 seen.push((cycle, if name == "SLOW1" { "SLOW1" } else { "SLOW2" }));
@@ -290,8 +287,13 @@ fn mapping_mistakes_are_refused_with_the_key_and_the_reason() {
             "needs `gimbal.yaw_cmd_deg`",
         ),
         ("to = \"ema2.torque_demand_n_m\"", "to = \"ema1.torque_demand_n_m\"", "rx[0].signals[1].to", "driven twice"),
-        ("from = \"ema1.force_n\"", "from = \"ema1.force\"", "tx[0].signals[7].from", "unknown quantity `ema1.force`"),
-        ("from = \"ema1.force_n\"", "from = \"vehicle.thrust_n\"", "tx[0].signals[7].from", "needs a [vehicle]"),
+        (
+            "from = \"ema1.force_meas_n\"",
+            "from = \"ema1.force\"",
+            "tx[0].signals[7].from",
+            "unknown quantity `ema1.force`",
+        ),
+        ("from = \"ema1.force_meas_n\"", "from = \"vehicle.thrust_n\"", "tx[0].signals[7].from", "needs a [vehicle]"),
         ("{ signal = \"SimStatus\", constant = 2 }", "{ signal = \"SimStatus\" }", "tx[0].signals[20]", "exactly one"),
         (
             "{ signal = \"SimStatus\", constant = 2 }",
@@ -400,19 +402,10 @@ adc_bits = 12
 
 "#;
     let text = format!("{}{}{}", &text[..second], sensors, &text[second..]);
-    let c = BenchConfig::from_toml(&text, "acme-sensors.toml").expect("board sensors parse");
-    let mapping = MappingFile::from_toml(&acme_mapping_text(), "acme-ema-fd.toml").unwrap();
-    let protocol = MappedProtocol::new(acme_db(), &mapping, context(&c)).unwrap();
-    let stand = TestStand::new(&c.stand, &c.actuator_params()).unwrap();
-    let mut b =
-        TvcBench::new(protocol, Box::new(stand), c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
-    b.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
-    let boards = c.actuator.iter().map(|a| {
-        a.board_sensors.as_ref().map_or_else(Default::default, |s| BoardSensors::new(s, c.loop_.period_s).unwrap())
-    });
-    let boards: Vec<BoardSensors> = boards.collect();
-    b.set_board_sensors([boards[0].clone(), boards[1].clone()]);
-    b
+    let mut c = BenchConfig::from_toml(&text, "acme-sensors.toml").expect("board sensors parse");
+    // Parsed from text, not from its file: the mapping's path is made absolute here.
+    c.bus.mapping = Some(root().join("configs/boards/acme-ema-fd.toml"));
+    common::build_on(&c, &acme_db())
 }
 
 /// Each board sensor does what its definition says to what the board receives: the
@@ -446,7 +439,7 @@ fn board_sensors_shape_what_the_board_reads() {
         let f = *sent.iter().find(|f| f.id() == feedback.id).unwrap();
         sent_frames.push(f);
         let s = |n: &str| feedback.signal(n).unwrap().decode(f.data());
-        let o = b.stand().ema_outputs(0);
+        let o = b.mechanics().ema_outputs(0);
         true_speed.push(o.motor_speed_rad_s);
         let lsb = tau / 1024.0;
         let reading = ((o.motor_angle_rad + 0.01) / lsb).round() * lsb;
@@ -464,7 +457,7 @@ fn board_sensors_shape_what_the_board_reads() {
         let load = (o.force_n.clamp(-20000.0, 20000.0) / adc).round() * adc;
         assert!((s("LoadA") - load).abs() <= 0.05 + 1e-6, "cycle {k}: {} vs {load}", s("LoadA"));
         // EMA2: no sensors, the truth (quantised by the DBC only).
-        let o2 = b.stand().ema_outputs(1);
+        let o2 = b.mechanics().ema_outputs(1);
         assert_eq!(s("PhaseCurrentB1"), 0.0);
         assert!((s("SpeedB") - o2.motor_speed_rad_s * 60.0 / tau).abs() <= 0.05 + 1e-9);
     }
@@ -510,8 +503,8 @@ signals = [
 "#;
     let hifi = BenchConfig::from_file(&root().join("configs/callisto-hifi.toml")).unwrap();
     let m = &hifi.actuator[0].motor;
-    assert!(m.level >= 2);
-    let kt = 1.5 * f64::from(m.pole_pairs.unwrap()) * m.flux_linkage_wb.unwrap();
+    assert!(m.level() >= 2);
+    let kt = 1.5 * f64::from(m.pole_pairs().unwrap()) * m.flux_linkage_wb().unwrap();
     let ctx = |kt: [Option<f64>; 2]| test_context("current.toml", kt);
     let file = MappingFile::from_toml(mapping, "current.toml").unwrap();
     let kts = [hifi.actuator[0].torque_constant_n_m_per_a(), hifi.actuator[1].torque_constant_n_m_per_a()];
@@ -590,8 +583,9 @@ signals = [
 #[test]
 fn a_silent_board_trips_the_watchdog_and_its_next_demand_recovers() {
     use bench::config::{SafeAction, WatchdogConfig};
-    let mut b = acme_bench();
-    b.set_watchdog(&WatchdogConfig { command_timeout_s: 0.010, safe_action: SafeAction::Hold }, 0.001);
+    let mut c = acme_config();
+    c.watchdog = Some(WatchdogConfig { command_timeout_s: 0.010, safe_action: SafeAction::Hold });
+    let mut b = common::build_on(&c, &acme_db());
     let feedback = acme_db().message("ACT_FEEDBACK").unwrap().clone();
     let tripped_flag = |sent: &[Frame]| {
         let f = sent.iter().find(|f| f.id() == feedback.id).unwrap();
@@ -611,12 +605,12 @@ fn a_silent_board_trips_the_watchdog_and_its_next_demand_recovers() {
         assert_eq!(tripped_flag(&sent), if k >= 29 { 1.0 } else { 0.0 }, "cycle {k}");
         if k == 28 {
             // The trip comes at the start of cycle 29: these are the strokes it holds.
-            held_at = Some([0, 1].map(|a| b.stand().ema_outputs(a).stroke_m));
-            assert!(b.stand().ema_outputs(0).stroke_rate_m_s.abs() > 0.01, "EMA1 was moving at the trip");
+            held_at = Some([0, 1].map(|a| b.mechanics().ema_outputs(a).stroke_m));
+            assert!(b.mechanics().ema_outputs(0).stroke_rate_m_s.abs() > 0.01, "EMA1 was moving at the trip");
         }
         if k >= 29 {
             // The simulated controllers have the actuators: not the board's 1.234 / −0.5 N·m.
-            let demand = b.stand().ema_outputs(0).torque_demand_n_m;
+            let demand = b.mechanics().ema_outputs(0).torque_demand_n_m;
             assert!((demand - 1.234).abs() > 1e-6, "cycle {k}: the board's demand still acts");
         }
     }
@@ -626,7 +620,7 @@ fn a_silent_board_trips_the_watchdog_and_its_next_demand_recovers() {
     // there, though the board's open-loop torque had them running at 0.1 m/s at the trip.
     let held_at = held_at.unwrap();
     for (a, held) in held_at.iter().enumerate() {
-        let o = b.stand().ema_outputs(a);
+        let o = b.mechanics().ema_outputs(a);
         assert!((o.stroke_m - held).abs() < 2e-5, "EMA{}: {} m, held at {held} m", a + 1, o.stroke_m);
         assert!(o.stroke_rate_m_s.abs() < 1e-3, "EMA{} still moving: {} m/s", a + 1, o.stroke_rate_m_s);
     }
@@ -634,7 +628,7 @@ fn a_silent_board_trips_the_watchdog_and_its_next_demand_recovers() {
     let w = b.watchdog().unwrap();
     assert_eq!((w.tripped, w.trips, w.recoveries), (false, 1, 1));
     assert_eq!(tripped_flag(&sent), 0.0);
-    let demand = [0, 1].map(|a| b.stand().ema_outputs(a).torque_demand_n_m);
+    let demand = [0, 1].map(|a| b.mechanics().ema_outputs(a).torque_demand_n_m);
     assert!((demand[0] - 1.234).abs() < 1e-9 && (demand[1] + 0.5).abs() < 1e-9, "the board drives again: {demand:?}");
 }
 

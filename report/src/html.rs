@@ -334,7 +334,6 @@ pub(crate) fn render_html(summary: &ReportSummary, run: &RunDir) -> Result<Strin
     Ok(h)
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

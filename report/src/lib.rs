@@ -96,4 +96,3 @@ pub fn write_report(run_dir: &Path) -> Result<ReportOutput, ReportError> {
     write_file(&json_path, &(json + "\n"))?;
     Ok(ReportOutput { html: html_path, json: json_path, summary })
 }
-

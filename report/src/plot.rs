@@ -252,7 +252,11 @@ pub fn histogram_chart(title: &str, x_desc: &str, lines: &[HistLine], floor_bin_
         lines: lines
             .iter()
             .zip(&binned)
-            .map(|(l, counts)| Line { label: l.label.clone(), color: l.color, points: step_points(counts, width_us, base) })
+            .map(|(l, counts)| Line {
+                label: l.label.clone(),
+                color: l.color,
+                points: step_points(counts, width_us, base),
+            })
             .collect(),
         legend: Legend::UpperRight,
     }

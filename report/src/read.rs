@@ -74,23 +74,28 @@ pub(crate) struct SignalPlot {
 }
 
 fn signal_plots(header: &[String]) -> Vec<SignalPlot> {
-    let currents: Vec<String> = header.iter().filter(|h| h.starts_with("motor_current")).cloned().collect();
+    let currents: Vec<String> = header.iter().filter(|h| h.ends_with(".current_a")).cloned().collect();
+    let columns = |names: [&str; 2]| names.map(String::from).to_vec();
     let mut plots = vec![
         SignalPlot {
-            title: "Pitch: command and actual",
+            title: "Pitch: command and measured",
             unit: "deg",
-            columns: vec!["pitch_cmd_deg".into(), "pitch_deg".into()],
+            columns: columns(["gimbal.pitch_cmd_deg", "gimbal.pitch_meas_deg"]),
         },
         SignalPlot {
-            title: "Yaw: command and actual",
+            title: "Yaw: command and measured",
             unit: "deg",
-            columns: vec!["yaw_cmd_deg".into(), "yaw_deg".into()],
+            columns: columns(["gimbal.yaw_cmd_deg", "gimbal.yaw_meas_deg"]),
         },
-        SignalPlot { title: "Actuator strokes", unit: "mm", columns: vec!["stroke1_mm".into(), "stroke2_mm".into()] },
+        SignalPlot {
+            title: "Actuator strokes (true)",
+            unit: "mm",
+            columns: columns(["ema1.stroke_true_mm", "ema2.stroke_true_mm"]),
+        },
         SignalPlot {
             title: "Motor torques",
             unit: "N·m",
-            columns: vec!["motor_torque1_n_m".into(), "motor_torque2_n_m".into()],
+            columns: columns(["ema1.motor_torque_n_m", "ema2.motor_torque_n_m"]),
         },
     ];
     if !currents.is_empty() {
@@ -99,7 +104,60 @@ fn signal_plots(header: &[String]) -> Vec<SignalPlot> {
     plots
 }
 
-/// The plotted signals of signals.csv, decimated, and how many rows it had.
+/// `signals.csv` columns before the signal catalogue's names (docs/run-directory.md): an older
+/// run directory is read under today's names.
+const LEGACY_COLUMNS: [(&str, &str); 44] = [
+    ("pitch_cmd_deg", "gimbal.pitch_cmd_deg"),
+    ("yaw_cmd_deg", "gimbal.yaw_cmd_deg"),
+    ("pitch_deg", "gimbal.pitch_meas_deg"),
+    ("yaw_deg", "gimbal.yaw_meas_deg"),
+    ("stroke1_mm", "ema1.stroke_true_mm"),
+    ("stroke1_cmd_mm", "ema1.stroke_cmd_mm"),
+    ("stroke_rate1_mm_s", "ema1.stroke_rate_mm_s"),
+    ("motor_speed1_rad_s", "ema1.motor_speed_true_rad_s"),
+    ("motor_torque1_n_m", "ema1.motor_torque_n_m"),
+    ("force1_n", "ema1.force_true_n"),
+    ("motor_current1_a", "ema1.current_a"),
+    ("stroke2_mm", "ema2.stroke_true_mm"),
+    ("stroke2_cmd_mm", "ema2.stroke_cmd_mm"),
+    ("stroke_rate2_mm_s", "ema2.stroke_rate_mm_s"),
+    ("motor_speed2_rad_s", "ema2.motor_speed_true_rad_s"),
+    ("motor_torque2_n_m", "ema2.motor_torque_n_m"),
+    ("force2_n", "ema2.force_true_n"),
+    ("motor_current2_a", "ema2.current_a"),
+    ("rate_x_deg_s", "vehicle.rate_x_deg_s"),
+    ("rate_y_deg_s", "vehicle.rate_y_deg_s"),
+    ("rate_z_deg_s", "vehicle.rate_z_deg_s"),
+    ("specific_force_x_m_s2", "vehicle.specific_force_x_m_s2"),
+    ("specific_force_y_m_s2", "vehicle.specific_force_y_m_s2"),
+    ("specific_force_z_m_s2", "vehicle.specific_force_z_m_s2"),
+    ("quat_w", "vehicle.quat_w"),
+    ("quat_x", "vehicle.quat_x"),
+    ("quat_y", "vehicle.quat_y"),
+    ("quat_z", "vehicle.quat_z"),
+    ("position_x_m", "vehicle.position_x_m"),
+    ("position_y_m", "vehicle.position_y_m"),
+    ("position_z_m", "vehicle.position_z_m"),
+    ("velocity_x_m_s", "vehicle.velocity_x_m_s"),
+    ("velocity_y_m_s", "vehicle.velocity_y_m_s"),
+    ("velocity_z_m_s", "vehicle.velocity_z_m_s"),
+    ("thrust_n", "vehicle.thrust_n"),
+    ("propellant_kg", "vehicle.propellant_kg"),
+    ("slosh1_y_deg", "vehicle.slosh1_y_deg"),
+    ("slosh1_z_deg", "vehicle.slosh1_z_deg"),
+    ("slosh2_y_deg", "vehicle.slosh2_y_deg"),
+    ("slosh2_z_deg", "vehicle.slosh2_z_deg"),
+    ("stand_force_x_n", "vehicle.stand_force_x_n"),
+    ("stand_force_z_n", "vehicle.stand_force_z_n"),
+    ("stand_moment_y_n_m", "vehicle.stand_moment_y_n_m"),
+    ("stand_moment_z_n_m", "vehicle.stand_moment_z_n_m"),
+];
+
+/// A header's column under today's name.
+fn current_name(column: &str) -> String {
+    LEGACY_COLUMNS.iter().find(|(old, _)| *old == column).map_or(column, |(_, new)| new).to_string()
+}
+
 /// The plotted signals of signals.csv, decimated, and how many rows it had.
 #[derive(Debug)]
 pub(crate) struct Signals {
@@ -134,7 +192,9 @@ fn read_signals(path: &Path) -> Result<Signals, ReportError> {
             rows += 1;
         }
     }
-    let header: Vec<String> = split_csv(&header_line).into_iter().map(String::from).collect();
+    // Errors name a column as the file has it; plots find it under today's name.
+    let file_header: Vec<&str> = split_csv(&header_line);
+    let header: Vec<String> = file_header.iter().map(|h| current_name(h)).collect();
     let t_col = header
         .iter()
         .position(|h| h == "t_s")
@@ -162,7 +222,8 @@ fn read_signals(path: &Path) -> Result<Signals, ReportError> {
         }
         let number = |col: usize| -> Result<f64, ReportError> {
             fields[col].parse::<f64>().map_err(|_| {
-                input_error(path, format!("line {lineno}, column `{}`: not a number: {:?}", header[col], fields[col]))
+                let column = file_header[col];
+                input_error(path, format!("line {lineno}, column `{column}`: not a number: {:?}", fields[col]))
             })
         };
         let t = number(t_col)?;
@@ -241,4 +302,3 @@ pub(crate) fn read_run_dir(dir: &Path) -> Result<RunDir, ReportError> {
     };
     Ok(RunDir { summary, histograms, signals, config, cyclictest })
 }
-

@@ -15,7 +15,8 @@ use serde::{Deserialize, Serialize};
 pub use crate::machine::MachineFacts;
 pub use bench::faults::FaultReport;
 pub use bench::standin::StandinReport;
-pub use bench::system::{Tracking, WatchdogReport};
+pub use bench::system::Tracking;
+pub use bench::watchdog::WatchdogReport;
 pub use hil_core::Percentiles;
 
 /// A distribution's figures: count, min, avg, p50, p99, p99.9, max (the unit is in the key

@@ -104,4 +104,3 @@ pub(crate) fn summarize(dir: &Path, run: &RunDir) -> ReportSummary {
         bus_counters: counters("rx", s.rx.as_ref()).into_iter().chain(counters("tx", s.tx.as_ref())).collect(),
     }
 }
-

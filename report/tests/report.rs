@@ -149,14 +149,14 @@ fn signals_csv(rows: usize, columns: &[&str]) -> String {
 }
 
 const BENCH_COLUMNS: [&str; 8] = [
-    "pitch_cmd_deg",
-    "yaw_cmd_deg",
-    "pitch_deg",
-    "yaw_deg",
-    "stroke1_mm",
-    "stroke2_mm",
-    "motor_torque1_n_m",
-    "motor_torque2_n_m",
+    "gimbal.pitch_cmd_deg",
+    "gimbal.yaw_cmd_deg",
+    "gimbal.pitch_meas_deg",
+    "gimbal.yaw_meas_deg",
+    "ema1.stroke_true_mm",
+    "ema2.stroke_true_mm",
+    "ema1.motor_torque_n_m",
+    "ema2.motor_torque_n_m",
 ];
 
 impl Fixture {
@@ -222,7 +222,7 @@ impl Fixture {
         f.config = None;
         f.cyclictest = None;
         let mut cols: Vec<&str> = BENCH_COLUMNS[..6].to_vec();
-        cols.extend(["motor_current1_a", "motor_current2_a", "motor_torque1_n_m"]);
+        cols.extend(["ema1.current_a", "ema2.current_a", "ema1.motor_torque_n_m"]);
         f.signals = signals_csv(300, &cols);
         f
     }
@@ -349,7 +349,7 @@ fn stepped_run_without_optional_files() {
     assert_eq!(svgs(&html).len(), 7);
     assert!(html.contains("no samples (stepped clock"));
     // Currents plotted beside the torques when logged.
-    assert!(html.contains("Motor currents") && html.contains("motor_current2_a"));
+    assert!(html.contains("Motor currents") && html.contains("ema2.current_a"));
     assert!(html.contains("Motor torques"));
     assert!(html.contains("not recorded in summary.json"));
     // 300 rows: no decimation, every row drawn.
@@ -468,7 +468,12 @@ fn bad_run_directories_name_the_file_and_the_fault() {
         "signals.csv",
         "line 2: 2 fields, the header has 3",
     );
-    expect_error("signals-no-t", |_, d| write(d, "signals.csv", "cycle,pitch_deg\n"), "signals.csv", "no `t_s` column");
+    expect_error(
+        "signals-no-t",
+        |_, d| write(d, "signals.csv", "cycle,gimbal.pitch_meas_deg\n"),
+        "signals.csv",
+        "no `t_s` column",
+    );
     expect_error("signals-empty", |_, d| write(d, "signals.csv", ""), "signals.csv", "empty");
     expect_error("config", |_, d| write(d, "config.toml", "[loop\nperiod_s = 1\n"), "config.toml", "not valid TOML");
     expect_error(
@@ -490,13 +495,31 @@ fn extreme_but_well_formed_values_make_a_report() {
     f.histograms["wake_latency_ns"] = json!([[1000, 1], [u64::MAX, 1]]);
     f.summary["timing"]["wake_latency_ns"]["count"] = json!(2);
     f.signals =
-        "cycle,t_s,pitch_cmd_deg,pitch_deg,yaw_cmd_deg,yaw_deg\n0,0.001,NaN,inf,1,2\n1,0.002,NaN,-inf,1,2\n".into();
+        "cycle,t_s,gimbal.pitch_cmd_deg,gimbal.pitch_meas_deg,gimbal.yaw_cmd_deg,gimbal.yaw_meas_deg\n0,0.001,NaN,inf,1,2\n1,0.002,NaN,-inf,1,2\n".into();
     f.write(&tmp.0);
     write_report(&tmp.0).unwrap();
     let r = report_json(&tmp.0);
     assert_eq!(r["timing"]["wake_latency_ns"]["max"], u64::MAX);
     assert_eq!(r["timing"]["wake_latency_ns"]["p50"], 1000);
     let html = std::fs::read_to_string(tmp.0.join("report.html")).unwrap();
-    assert!(html.contains("no finite values in pitch_cmd_deg, pitch_deg"));
-    assert!(html.contains("signals.csv has none of the columns stroke1_mm, stroke2_mm"));
+    assert!(html.contains("no finite values in gimbal.pitch_cmd_deg, gimbal.pitch_meas_deg"));
+    assert!(html.contains("signals.csv has none of the columns ema1.stroke_true_mm, ema2.stroke_true_mm"));
+}
+
+/// A run directory of an earlier version, whose signals.csv has the names before the signal
+/// catalogue (docs/run-directory.md), is still plotted: its columns are read under today's
+/// names.
+#[test]
+fn an_older_run_directory_is_plotted_under_todays_names() {
+    let tmp = TempDir::new("legacy-names");
+    let mut f = Fixture::realtime();
+    f.signals =
+        "cycle,t_s,pitch_cmd_deg,pitch_deg,stroke1_mm,stroke2_mm\n0,0.001,1,0.5,2,3\n1,0.002,1,0.7,2.5,3.5\n".into();
+    f.write(&tmp.0);
+    write_report(&tmp.0).unwrap();
+    let html = std::fs::read_to_string(tmp.0.join("report.html")).unwrap();
+    assert!(html.contains("gimbal.pitch_meas_deg") && html.contains("ema2.stroke_true_mm"), "legacy columns plotted");
+    assert!(!html.contains("signals.csv has none of the columns ema1.stroke_true_mm"));
+    // The yaw columns are absent under either name.
+    assert!(html.contains("signals.csv has none of the columns gimbal.yaw_cmd_deg, gimbal.yaw_meas_deg"));
 }

@@ -78,8 +78,8 @@ def write_run_dir(d: Path) -> None:
         "latency_us": {"count": ct_count, "min": 12, "avg": 20.0, "p50": 20, "p99": 26, "p999": 28, "max": 90},
         "histogram_us": ct_hist, "overflows": 0, "error": None,
     }
-    columns = ["pitch_cmd_deg", "yaw_cmd_deg", "pitch_deg", "yaw_deg", "stroke1_mm", "stroke2_mm",
-               "motor_torque1_n_m", "motor_torque2_n_m"]
+    columns = ["gimbal.pitch_cmd_deg", "gimbal.yaw_cmd_deg", "gimbal.pitch_meas_deg", "gimbal.yaw_meas_deg", "ema1.stroke_true_mm", "ema2.stroke_true_mm",
+               "ema1.motor_torque_n_m", "ema2.motor_torque_n_m"]
     lines = ["cycle,t_s," + ",".join(columns)]
     for k in range(5000):
         t = (k + 1) * 0.001

@@ -183,10 +183,13 @@ def read_tx_frames(outdir) -> List[dict]:
         return [json.loads(line) for line in f if line.strip()]
 
 
-SIGNALS_COLUMNS = list("cycle,t_s,pitch_cmd_deg,yaw_cmd_deg,pitch_deg,yaw_deg,stroke1_mm,stroke2_mm,"
-                   "stroke1_cmd_mm,stroke2_cmd_mm,stroke_rate1_mm_s,stroke_rate2_mm_s,"
-                   "motor_speed1_rad_s,motor_speed2_rad_s,motor_torque1_n_m,motor_torque2_n_m,"
-                   "force1_n,force2_n,motor_current1_a,motor_current2_a".split(","))
+SIGNALS_COLUMNS = ["cycle", "t_s",
+                   "gimbal.pitch_cmd_deg", "gimbal.yaw_cmd_deg", "gimbal.pitch_meas_deg", "gimbal.yaw_meas_deg",
+                   "ema1.stroke_true_mm", "ema2.stroke_true_mm", "ema1.stroke_cmd_mm", "ema2.stroke_cmd_mm",
+                   "ema1.stroke_rate_mm_s", "ema2.stroke_rate_mm_s",
+                   "ema1.motor_speed_true_rad_s", "ema2.motor_speed_true_rad_s",
+                   "ema1.motor_torque_n_m", "ema2.motor_torque_n_m", "ema1.force_true_n", "ema2.force_true_n",
+                   "ema1.current_a", "ema2.current_a"]
 
 
 def read_signals_csv(outdir) -> Dict[str, list]:

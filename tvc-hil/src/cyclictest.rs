@@ -271,9 +271,7 @@ pub fn run(params: &CyclictestParams) -> CyclictestResult {
             let error = format!("{} not found (install rt-tests): {e}", params.program.display());
             return unavailable(params, error);
         }
-        Err(e) => {
-            return unavailable(params, format!("cannot start {}: {e}", params.program.display()))
-        }
+        Err(e) => return unavailable(params, format!("cannot start {}: {e}", params.program.display())),
     };
     // Read both pipes while waiting: a 10000-bucket histogram is larger than a pipe's buffer.
     let drain = |pipe: Option<Box<dyn Read + Send>>| {

@@ -1,7 +1,6 @@
 //! Why a command could not start or finish.
 
 use bench::config::ConfigError;
-use bench::protocol::ProtocolError;
 use thiserror::Error;
 
 /// Why a run could not start or finish.
@@ -21,14 +20,9 @@ pub enum AppError {
         /// Why.
         source: can_protocol::DbcLoadError,
     },
-    /// The DBC lacks what the bench needs.
-    #[error("{path}: {source}")]
-    Protocol {
-        /// File.
-        path: String,
-        /// Why.
-        source: ProtocolError,
-    },
+    /// The configuration makes no bench.
+    #[error(transparent)]
+    Build(#[from] bench::build::BuildError),
     /// The bus could not be opened.
     #[error(transparent)]
     Bus(#[from] hil_core::BusError),

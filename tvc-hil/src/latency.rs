@@ -18,8 +18,8 @@ use hil_core::{BenchSystem, ClockMode, FrameKind, LoopStatus, LoopbackBus, RunLi
 use hil_core::{RunReport, TxQueue};
 use report::schema::{Histograms, LogRecord, RtRecord, Summary, SummaryTiming};
 
-use crate::error::AppError;
 use crate::cyclictest::{self, CyclictestOutput, CyclictestParams, CyclictestResult};
+use crate::error::AppError;
 use report::machine::MachineFacts;
 
 /// Options of `tvc-hil latency`.

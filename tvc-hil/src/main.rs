@@ -6,9 +6,9 @@ use std::process::ExitCode;
 use clap::Parser;
 
 mod cli;
+mod cyclictest;
 mod error;
 mod latency;
-mod cyclictest;
 mod run;
 mod summary;
 

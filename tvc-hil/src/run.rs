@@ -8,18 +8,16 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use bench::build::{build_bench, BuildInputs};
 use bench::config::{BenchConfig, ClockKind, ConfigError};
-use bench::mapping::{MappedProtocol, MappingContext, MappingFile};
-use bench::protocol::BenchProtocol;
 use bench::standin;
-use bench::system::{BoardSensors, BusProtocol, TvcBench};
+use bench::system::TvcBench;
 use can_protocol::{Database, TVC_BENCH_DBC};
 use hil_core::log::{LogLayout, LogWriter};
 use hil_core::rt::{RtRequest, RtStatus};
 use hil_core::{
     Bus, ClockMode, LoopbackBus, OverrunPolicy, RunLimits, RunReport, Runner, RunnerOptions, SocketCanBus, StopReason,
 };
-use vehicle_loop::mechanics::new_mechanics;
 
 use crate::cli::RunArgs;
 use crate::error::AppError;
@@ -154,95 +152,15 @@ pub(crate) fn plan(args: &RunArgs) -> Result<RunPlan, AppError> {
     })
 }
 
-/// The bus protocol: the reference protocol's names in the DBC, or the configured mapping.
-pub(crate) fn build_protocol(plan: &RunPlan) -> Result<BusProtocol, AppError> {
-    let c = &plan.config;
-    let Some(path) = &c.bus.mapping else {
-        let protocol = BenchProtocol::new(plan.database.clone(), c.loop_.period_s, c.bus.max_counter_jump)
-            .map_err(|source| AppError::Protocol { path: plan.dbc_name.clone(), source })?;
-        return Ok(protocol.into());
-    };
-    let mapping = MappingFile::from_file(path)?;
-    let file = path.display().to_string();
-    let ctx = MappingContext {
-        period_s: c.loop_.period_s,
-        max_counter_jump: c.bus.max_counter_jump,
-        has_vehicle: c.vehicle.is_some(),
-        torque_constants_n_m_per_a: [
-            c.actuator[0].torque_constant_n_m_per_a(),
-            c.actuator[1].torque_constant_n_m_per_a(),
-        ],
-        file: &file,
-    };
-    Ok(MappedProtocol::new(plan.database.clone(), &mapping, ctx)?.into())
-}
-
-pub(crate) fn build_bench(plan: &RunPlan) -> Result<TvcBench, AppError> {
-    let c = &plan.config;
-    let protocol = build_protocol(plan)?;
-    let config_error = |e: ema_models::ParamError| {
-        AppError::Config(ConfigError::Key { file: plan.config_name.clone(), key: e.field, reason: e.reason })
-    };
-    let stand = new_mechanics(&c.stand, c.vehicle.as_ref(), &c.actuator_params()).map_err(config_error)?;
-    let step_s = c.loop_.period_s / f64::from(c.loop_.substeps);
-    let (max_step_s, limited_by) = stand.max_step_s();
-    if step_s > max_step_s {
-        let needed = (c.loop_.period_s / max_step_s).ceil();
-        return Err(AppError::Config(ConfigError::Key {
-            file: plan.config_name.clone(),
-            key: "loop.substeps".into(),
-            reason: format!(
-                "a physics step of {:.1} us is too large for {limited_by}: the largest step allowed is {:.1} us \
-                 (substeps >= {needed} at period {} s)",
-                step_s * 1e6,
-                max_step_s * 1e6,
-                c.loop_.period_s
-            ),
-        }));
-    }
-    let mut bench = TvcBench::new(protocol, stand, c.stand.gimbal_limit_deg, c.loop_.period_s, c.loop_.substeps);
-    let mut sensors = [None, None];
-    for (k, (slot, a)) in sensors.iter_mut().zip(&c.actuator).enumerate() {
-        if let Some(p) = &a.stroke_sensor {
-            let sensor = ema_models::sensor::Sensor::new(p, c.loop_.period_s, 0.0).map_err(|e| {
-                let e = e.within(&format!("actuator[{k}].stroke_sensor"));
-                AppError::Config(ConfigError::Key { file: plan.config_name.clone(), key: e.field, reason: e.reason })
-            })?;
-            *slot = Some(sensor);
-        }
-    }
-    bench.set_stroke_sensors(sensors);
-    let mut boards = [BoardSensors::default(), BoardSensors::default()];
-    for (k, (slot, a)) in boards.iter_mut().zip(&c.actuator).enumerate() {
-        if let Some(b) = &a.board_sensors {
-            *slot = BoardSensors::new(b, c.loop_.period_s).map_err(|e| {
-                let e = e.within(&format!("actuator[{k}].board_sensors"));
-                AppError::Config(ConfigError::Key { file: plan.config_name.clone(), key: e.field, reason: e.reason })
-            })?;
-        }
-    }
-    bench.set_board_sensors(boards);
-    bench.set_cut_points([c.actuator[0].cut_point, c.actuator[1].cut_point]);
-    if let Some(w) = &c.watchdog {
-        bench.set_watchdog(w, c.loop_.period_s);
-    }
-    if !c.fault.is_empty() {
-        let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
-        let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level, a.motor.level)).collect();
-        if let Some((i, why)) = bench::faults::FaultSet::check_models(&c.fault, &names, &levels) {
-            return Err(config_error(ema_models::ParamError::new(format!("fault[{i}].kind"), why)));
-        }
-        let faults =
-            bench::faults::FaultSet::new(&c.fault, &names, &plan.database, c.loop_.period_s).map_err(config_error)?;
-        bench.set_faults(faults);
-    }
-    Ok(bench)
-}
-
 pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
     let plan = plan(&args)?;
-    let mut bench = build_bench(&plan)?;
-    bench.send_loop_status(plan.clock == ClockKind::Realtime);
+    let inputs = BuildInputs {
+        config_name: &plan.config_name,
+        database: &plan.database,
+        dbc_name: &plan.dbc_name,
+        send_loop_status: plan.clock == ClockKind::Realtime,
+    };
+    let mut bench = build_bench(&plan.config, inputs)?;
     let period_s = plan.config.loop_.period_s;
     let clock = match plan.clock {
         ClockKind::Realtime => ClockMode::Realtime,
@@ -362,7 +280,7 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         rx: bench.protocol().counters(),
         tx_clamped: bench.protocol().tx_clamped(),
         standin,
-        vehicle: bench.stand().vehicle().map(vehicle_record),
+        vehicle: bench.mechanics().vehicle().map(vehicle_record),
         watchdog: bench.watchdog(),
         faults: bench.faults().map(|f| f.reports()),
     };

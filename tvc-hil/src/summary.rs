@@ -8,9 +8,7 @@ use bench::standin::StandinReport;
 use bench::system::Tracking;
 use hil_core::rt::RtStatus;
 use hil_core::RunReport;
-use report::schema::{
-    LogRecord, ProtocolRecord, RtRecord, RxRecord, Summary, SummaryTiming, TxRecord, VehicleRecord,
-};
+use report::schema::{LogRecord, ProtocolRecord, RtRecord, RxRecord, Summary, SummaryTiming, TxRecord, VehicleRecord};
 use vehicle_loop::vehicle::Vehicle;
 
 use crate::error::AppError;
@@ -53,7 +51,7 @@ pub(crate) struct RunOutcome {
     /// The vehicle's state at the end of the run, when there is a vehicle.
     pub(crate) vehicle: Option<VehicleRecord>,
     /// What the command watchdog did, when configured.
-    pub(crate) watchdog: Option<bench::system::WatchdogReport>,
+    pub(crate) watchdog: Option<bench::watchdog::WatchdogReport>,
     /// What each fault of the scenario did, when there is one.
     pub(crate) faults: Option<Vec<bench::faults::FaultReport>>,
 }

@@ -401,7 +401,7 @@ fn a_user_protocol_runs_and_its_mistakes_are_refused() {
     std::fs::create_dir_all(&boards).unwrap();
     std::fs::copy(root.join("configs/boards/acme-ema-fd.dbc"), boards.join("acme-ema-fd.dbc")).unwrap();
     let mapping = std::fs::read_to_string(root.join("configs/boards/acme-ema-fd.toml")).unwrap();
-    std::fs::write(boards.join("acme-ema-fd.toml"), mapping.replacen("\"ema1.force_n\"", "\"ema1.load_n\"", 1))
+    std::fs::write(boards.join("acme-ema-fd.toml"), mapping.replacen("\"ema1.force_meas_n\"", "\"ema1.load_n\"", 1))
         .unwrap();
     std::fs::copy(&config, dir.join("acme.toml")).unwrap();
     let (code, _, err) = run(&["run", "--config", dir.join("acme.toml").to_str().unwrap(), "--duration", "0.01"]);

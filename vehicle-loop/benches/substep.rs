@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use nalgebra::Vector2;
 use vehicle_loop::gimbal::strokes_from_angles;
-use vehicle_loop::mechanics::new_mechanics;
+use vehicle_loop::mechanics::{new_mechanics, stroke_inputs};
 
 #[path = "../tests/shipped/mod.rs"]
 mod shipped_configs;
@@ -31,7 +31,7 @@ fn measure(name: &str, config: &Shipped, dt: f64) {
         for i in 0..steps {
             // A command that keeps the loops busy: alternate every 2000 steps.
             let c = if (i / 2000) % 2 == 0 { cmd } else { -cmd };
-            stand.step(black_box(c), dt);
+            stand.step(&stroke_inputs(black_box(c)), dt);
         }
         per_step.push(start.elapsed().as_secs_f64() / steps as f64);
     }

@@ -2,7 +2,7 @@
 //! ([`TestStand`]), or the engine on the vehicle multibody model ([`Vehicle`], clamped or
 //! flying). Both carry one [`ActuatorMount`]; the accessors of the actuators are the mount's.
 
-use ema_models::{Ema, EmaOutputs, ParamError};
+use ema_models::{Ema, EmaInput, EmaOutputs, ParamError};
 use nalgebra::Vector2;
 
 use crate::gimbal::ActuatorGeometry;
@@ -20,8 +20,9 @@ pub trait Mechanics: std::fmt::Debug + Send {
     /// The actuator mount, to reach an actuator ([`Mechanics::ema_mut`]).
     fn mount_mut(&mut self) -> &mut ActuatorMount;
 
-    /// One physics substep of `dt` with stroke commands `stroke_cmd_m`, m.
-    fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64);
+    /// One physics substep of `dt`, each actuator driven by its input (the bench builds
+    /// them: the one owner of an actuator's commands).
+    fn step(&mut self, inputs: &[EmaInput; 2], dt: f64);
 
     /// True gimbal deflection `[pitch, yaw]`, rad.
     fn angles_rad(&self) -> Vector2<f64>;
@@ -61,6 +62,12 @@ pub trait Mechanics: std::fmt::Debug + Send {
     fn ema_mut(&mut self, k: usize) -> &mut Ema {
         self.mount_mut().ema_mut(k)
     }
+}
+
+/// Inputs that drive both actuators by stroke commands, m (torque enabled, no faults): what
+/// a test or a comparison without a bench gives [`Mechanics::step`].
+pub fn stroke_inputs(stroke_cmd_m: Vector2<f64>) -> [EmaInput; 2] {
+    [EmaInput::stroke(stroke_cmd_m[0]), EmaInput::stroke(stroke_cmd_m[1])]
 }
 
 /// The mechanics the parameters describe: the vehicle when there is a `vehicle` record, the

@@ -5,7 +5,7 @@
 //! multibody model move under their load ports, complete both actuators with the strokes it
 //! reached.
 
-use ema_models::{Ema, EmaOutputs, LoadPort, ParamError, StrokeState};
+use ema_models::{Ema, EmaInput, EmaOutputs, LoadPort, ParamError, StrokeState};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
 use crate::gimbal::{angular_jacobian, hard_stop_torque, stroke_kinematics, stroke_kinematics_at};
@@ -39,14 +39,13 @@ pub(crate) trait Multibody {
     fn integrate(&mut self, ports: &[LoadPort; 2], dt: f64) -> [f64; 2];
 }
 
-/// One substep of the actuators and what they move, with stroke commands `stroke_cmd_m`:
+/// One substep of the actuators and what they move, each actuator driven by its input:
 /// drive both actuators, integrate the multibody, complete both actuators.
 #[inline]
-pub(crate) fn step<M: Multibody>(body: &mut M, stroke_cmd_m: Vector2<f64>, dt: f64) {
+pub(crate) fn step<M: Multibody>(body: &mut M, inputs: &[EmaInput; 2], dt: f64) {
     let mount = body.actuator_mount();
     let load = [mount.stroke_state(0), mount.stroke_state(1)];
-    let ports =
-        [mount.emas[0].drive(stroke_cmd_m[0], load[0], dt), mount.emas[1].drive(stroke_cmd_m[1], load[1], dt)];
+    let ports = [mount.emas[0].drive(&inputs[0], load[0], dt), mount.emas[1].drive(&inputs[1], load[1], dt)];
     let stroke_accel = body.integrate(&ports, dt);
     let mount = body.actuator_mount();
     let after = [mount.stroke_state(0), mount.stroke_state(1)];

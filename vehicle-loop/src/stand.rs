@@ -16,7 +16,7 @@
 //! The thrust acts through the gimbal point and so exerts no moment about it.
 //! Integration: semi-implicit (symplectic) Euler per substep.
 
-use ema_models::LoadPort;
+use ema_models::{EmaInput, LoadPort};
 use nalgebra::{Vector2, Vector3};
 
 use crate::gimbal::{angular_jacobian, rotation, Pose};
@@ -131,8 +131,8 @@ impl Mechanics for TestStand {
         &mut self.mount
     }
 
-    fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64) {
-        mount::step(self, stroke_cmd_m, dt);
+    fn step(&mut self, inputs: &[EmaInput; 2], dt: f64) {
+        mount::step(self, inputs, dt);
     }
 
     /// Deflection `[pitch, yaw]`, rad.

@@ -6,9 +6,9 @@
 use std::f64::consts::PI;
 
 use nalgebra::{Matrix3, Vector2, Vector3};
-use vehicle_loop::params::{VehicleMode, VehicleParams};
 use vehicle_loop::gimbal::strokes_from_angles;
-use vehicle_loop::mechanics::Mechanics;
+use vehicle_loop::mechanics::{stroke_inputs, Mechanics};
+use vehicle_loop::params::{VehicleMode, VehicleParams};
 use vehicle_loop::vehicle::Vehicle;
 
 const DT: f64 = 1e-4;
@@ -32,7 +32,7 @@ fn vehicle_cfg(c: &mut Shipped) -> &mut VehicleParams {
 fn step_to(v: &mut Vehicle, pitch_deg: f64, yaw_deg: f64) {
     let q = Vector2::new(pitch_deg.to_radians(), yaw_deg.to_radians());
     let strokes = strokes_from_angles(v.geometry(), q);
-    v.step(strokes, DT);
+    v.step(&stroke_inputs(strokes), DT);
 }
 
 fn relative(a: Vector3<f64>, b: Vector3<f64>) -> f64 {

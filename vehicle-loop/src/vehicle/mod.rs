@@ -49,6 +49,7 @@
 //! The equations and their solve are in `dynamics.rs`, the tanks' depletion and the
 //! parameters held over a substep in `tanks.rs`.
 
+use ema_models::EmaInput;
 use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
 
 use crate::aero::{Aero, AeroLoad};
@@ -367,10 +368,10 @@ impl Mechanics for Vehicle {
         &mut self.mount
     }
 
-    /// Advance by `dt` with stroke commands `stroke_cmd_m`; then the tanks drain and the
+    /// Advance by `dt`, each actuator driven by its input; then the tanks drain and the
     /// next substep's parameters follow.
-    fn step(&mut self, stroke_cmd_m: Vector2<f64>, dt: f64) {
-        mount::step(self, stroke_cmd_m, dt);
+    fn step(&mut self, inputs: &[EmaInput; 2], dt: f64) {
+        mount::step(self, inputs, dt);
         self.drain(dt);
         self.update_substep();
     }

@@ -1,122 +1,50 @@
 //! The bench's side of the reference protocol (`tvc_bench.dbc`): messages and
 //! signals are looked up by name once, at start, and kept as indices, so the loop
-//! never searches by string. Receive checks (DLC, E2E counter and CRC) and their
-//! counters live here too.
+//! never searches by string. What each sent signal carries is a name of the signal
+//! catalogue ([`crate::signals`]), resolved at start too.
 
-use can_protocol::{Database, E2eError, E2eReceiver, E2eSender, Frame, MessageDef};
-use hil_core::{FrameKind, LoopStatus, OverrunCause, RxFrame};
-use serde::Serialize;
-use thiserror::Error;
+use can_protocol::{CanId, Database, E2eReceiver, E2eSender, Frame, MessageDef};
+use hil_core::{FrameKind, OverrunCause, RxFrame};
 
-/// The DBC lacks something the bench needs.
-#[derive(Debug, Error)]
-pub enum ProtocolError {
-    /// A message is missing.
-    #[error("the DBC has no message `{0}`, which the bench needs")]
-    MissingMessage(&'static str),
-    /// A signal is missing.
-    #[error("DBC message `{message}` has no signal `{signal}`, which the bench needs")]
-    MissingSignal {
-        /// Message name.
-        message: &'static str,
-        /// Signal name.
-        signal: &'static str,
-    },
-    /// A command or telemetry message has no counter/CRC pair.
-    #[error("DBC message `{0}` must carry E2E protection (signals `Counter` and `CRC`)")]
-    Unprotected(&'static str),
-}
-
-/// What happened to received frames.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
-pub struct RxCounters {
-    /// Frames received.
-    pub frames: u64,
-    /// TVC commands accepted.
-    pub cmd_accepted: u64,
-    /// Commands rejected for a bad CRC.
-    pub bad_crc: u64,
-    /// Commands rejected for a repeated or jumping counter.
-    pub bad_counter: u64,
-    /// Frames with an identifier the bench does not receive.
-    pub unknown_id: u64,
-    /// Frames of a known message with the wrong length.
-    pub bad_dlc: u64,
-    /// SYNC frames.
-    pub sync: u64,
-    /// SYNC counter gaps (SYNCs lost or repeated on the way).
-    pub sync_gaps: u64,
-    /// FAULT_CMD frames received.
-    pub fault_cmds: u64,
-    /// EMA*_DEMAND and EMA*_VOLTAGE frames accepted (E2E good).
-    pub demand_accepted: u64,
-}
-
-/// Signal values of one EMA status frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct EmaStatus {
-    /// Stroke, mm.
-    pub stroke_mm: f64,
-    /// Stroke rate, mm/s.
-    pub stroke_rate_mm_s: f64,
-    /// Motor speed, rad/s.
-    pub motor_speed_rad_s: f64,
-    /// Motor torque, N·m.
-    pub motor_torque_n_m: f64,
-    /// Actuator force, N.
-    pub force_n: f64,
-}
+use super::{e2e_accepts, every_cycles, Inbound, Inbounds, Protocol, ProtocolError, RxCounters, TvcCommand};
+use crate::signals::{resolve_all, SignalRef, Snapshot};
 
 const EMA_STATUS_SIGNALS: [&str; 5] = ["Stroke", "StrokeRate", "MotorSpeed", "MotorTorque", "Force"];
 const EMA_STATUS_MESSAGES: [&str; 2] = ["EMA1_STATUS", "EMA2_STATUS"];
+/// What each EMA*_STATUS signal carries, in [`EMA_STATUS_SIGNALS`] order.
+const EMA_STATUS_VALUES: [[&str; 5]; 2] = [
+    [
+        "ema1.stroke_meas_mm",
+        "ema1.stroke_rate_mm_s",
+        "ema1.motor_speed_true_rad_s",
+        "ema1.motor_torque_n_m",
+        "ema1.force_true_n",
+    ],
+    [
+        "ema2.stroke_meas_mm",
+        "ema2.stroke_rate_mm_s",
+        "ema2.motor_speed_true_rad_s",
+        "ema2.motor_torque_n_m",
+        "ema2.force_true_n",
+    ],
+];
+/// What EMA*_FEEDBACK's ResolverAngle, MotorSpeed and Stroke and EMA*_PHASES' CurrentA,
+/// CurrentB, CurrentC and Load carry: what the board's sensors read.
+const BOARD_FEEDBACK_VALUES: [[&str; 3]; 2] = [
+    ["ema1.resolver_meas_rad", "ema1.motor_speed_meas_rad_s", "ema1.stroke_meas_mm"],
+    ["ema2.resolver_meas_rad", "ema2.motor_speed_meas_rad_s", "ema2.stroke_meas_mm"],
+];
+const BOARD_PHASES_VALUES: [[&str; 4]; 2] = [
+    ["ema1.phase_a_current_meas_a", "ema1.phase_b_current_meas_a", "ema1.phase_c_current_meas_a", "ema1.force_meas_n"],
+    ["ema2.phase_a_current_meas_a", "ema2.phase_b_current_meas_a", "ema2.phase_c_current_meas_a", "ema2.force_meas_n"],
+];
+/// What TVC_STATE's Pitch and Yaw carry: the deflection the EMA controllers recover from
+/// their transducers.
+const STATE_VALUES: [&str; 2] = ["gimbal.pitch_meas_deg", "gimbal.yaw_meas_deg"];
 
-/// What a valid received frame asks of the bench.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Inbound {
-    /// A TVC command.
-    Command(TvcCommand),
-    /// A motor torque demand from actuator `actuator`'s board (`EMA*_DEMAND`).
-    TorqueDemand {
-        /// 0: EMA1, 1: EMA2.
-        actuator: usize,
-        /// N·m.
-        torque_n_m: f64,
-    },
-    /// Rotor-frame voltages from actuator `actuator`'s board (`EMA*_VOLTAGE`).
-    VoltageDemand {
-        /// 0: EMA1, 1: EMA2.
-        actuator: usize,
-        /// `[v_d, v_q]`, V.
-        volts_dq: [f64; 2],
-    },
-    /// Phase voltages from actuator `actuator`'s board (a user protocol's `emaN.voltage_a_v` …).
-    PhaseVoltageDemand {
-        /// 0: EMA1, 1: EMA2.
-        actuator: usize,
-        /// `[v_a, v_b, v_c]`, V.
-        volts_abc: [f64; 3],
-    },
-    /// Switch fault `index` of the configuration on or off (`FAULT_CMD`).
-    Fault {
-        /// Index in the `[[fault]]` list.
-        index: u8,
-        /// On or off.
-        active: bool,
-    },
-}
-
-/// A received TVC command, deg.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct TvcCommand {
-    /// Pitch, deg.
-    pub pitch_deg: f64,
-    /// Yaw, deg.
-    pub yaw_deg: f64,
-}
-
-/// Name-resolved view of the bench protocol.
+/// Name-resolved view of the reference protocol.
 #[derive(Debug)]
-pub struct BenchProtocol {
+pub struct ReferenceProtocol {
     db: Database,
     sync: usize,
     sync_counter: usize,
@@ -133,6 +61,8 @@ pub struct BenchProtocol {
     state_watchdog: Option<usize>,
     status: [usize; 2],
     status_signals: [[usize; 5]; 2],
+    status_values: [[SignalRef; 5]; 2],
+    state_values: [SignalRef; 2],
     cmd_e2e: E2eReceiver,
     state_e2e: E2eSender,
     /// The ema_controller cut point's messages, when the DBC has them: per actuator the
@@ -153,38 +83,57 @@ pub struct BenchProtocol {
     vehicle: [Option<VehicleMessage>; VEHICLE_MESSAGES.len()],
 }
 
-/// Vehicle telemetry of one cycle (SI units, body axes B / world W as in the DBC comments).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct VehicleTelemetry {
-    /// Angular rate of the body relative to W, body axes, rad/s.
-    pub rate_b_rad_s: [f64; 3],
-    /// Specific force (non-gravitational acceleration) at the IMU point, body axes, m/s².
-    pub specific_force_b_m_s2: [f64; 3],
-    /// Attitude: the rotation body → world as a unit quaternion w, x, y, z (scalar first).
-    pub attitude_wb: [f64; 4],
-    /// Position of the gimbal point in W, m.
-    pub position_w_m: [f64; 3],
-    /// Velocity of the gimbal point in W, m/s.
-    pub velocity_w_m_s: [f64; 3],
-    /// True gimbal deflection, pitch and yaw, deg.
-    pub gimbal_deg: [f64; 2],
-    /// Thrust magnitude, N.
-    pub thrust_n: f64,
-    /// Propellant mass left, kg.
-    pub propellant_kg: f64,
-    /// First slosh mode of tanks 1 and 2: pendulum angle [about y, about z], deg; 0 when absent.
-    pub slosh_deg: [[f64; 2]; 2],
-}
-
-/// The vehicle messages and their value signals (at most four each), in sending order.
-const VEHICLE_MESSAGES: [(&str, &[&str]); 7] = [
-    ("VEH_IMU_RATE", &["RateX", "RateY", "RateZ"]),
-    ("VEH_IMU_ACCEL", &["SpecForceX", "SpecForceY", "SpecForceZ"]),
-    ("VEH_ATTITUDE", &["QuatW", "QuatX", "QuatY", "QuatZ"]),
-    ("VEH_NAV_POS", &["PosX", "PosY", "PosZ"]),
-    ("VEH_NAV_VEL", &["VelX", "VelY", "VelZ"]),
-    ("VEH_ENGINE", &["GimbalPitch", "GimbalYaw", "Thrust", "PropellantMass"]),
-    ("VEH_SLOSH", &["Tank1AngleY", "Tank1AngleZ", "Tank2AngleY", "Tank2AngleZ"]),
+/// The vehicle messages and their value signals (at most four each, each with the catalogue
+/// signal it carries), in sending order.
+type VehicleSignals = &'static [(&'static str, &'static str)];
+const VEHICLE_MESSAGES: [(&str, VehicleSignals); 7] = [
+    (
+        "VEH_IMU_RATE",
+        &[("RateX", "vehicle.rate_x_rad_s"), ("RateY", "vehicle.rate_y_rad_s"), ("RateZ", "vehicle.rate_z_rad_s")],
+    ),
+    (
+        "VEH_IMU_ACCEL",
+        &[
+            ("SpecForceX", "vehicle.specific_force_x_m_s2"),
+            ("SpecForceY", "vehicle.specific_force_y_m_s2"),
+            ("SpecForceZ", "vehicle.specific_force_z_m_s2"),
+        ],
+    ),
+    (
+        "VEH_ATTITUDE",
+        &[
+            ("QuatW", "vehicle.quat_w"),
+            ("QuatX", "vehicle.quat_x"),
+            ("QuatY", "vehicle.quat_y"),
+            ("QuatZ", "vehicle.quat_z"),
+        ],
+    ),
+    (
+        "VEH_NAV_POS",
+        &[("PosX", "vehicle.position_x_m"), ("PosY", "vehicle.position_y_m"), ("PosZ", "vehicle.position_z_m")],
+    ),
+    (
+        "VEH_NAV_VEL",
+        &[("VelX", "vehicle.velocity_x_m_s"), ("VelY", "vehicle.velocity_y_m_s"), ("VelZ", "vehicle.velocity_z_m_s")],
+    ),
+    (
+        "VEH_ENGINE",
+        &[
+            ("GimbalPitch", "gimbal.pitch_true_deg"),
+            ("GimbalYaw", "gimbal.yaw_true_deg"),
+            ("Thrust", "vehicle.thrust_n"),
+            ("PropellantMass", "vehicle.propellant_kg"),
+        ],
+    ),
+    (
+        "VEH_SLOSH",
+        &[
+            ("Tank1AngleY", "vehicle.slosh1_y_deg"),
+            ("Tank1AngleZ", "vehicle.slosh1_z_deg"),
+            ("Tank2AngleY", "vehicle.slosh2_y_deg"),
+            ("Tank2AngleZ", "vehicle.slosh2_z_deg"),
+        ],
+    ),
 ];
 /// Index of `VEH_ATTITUDE` in [`VEHICLE_MESSAGES`].
 const ATTITUDE: usize = 2;
@@ -196,34 +145,22 @@ struct BoardFeedback {
     feedback: usize,
     /// ResolverAngle, MotorSpeed, Stroke.
     feedback_signals: [usize; 3],
+    feedback_values: [SignalRef; 3],
     feedback_e2e: E2eSender,
     phases: usize,
     /// CurrentA, CurrentB, CurrentC, Load.
     phases_signals: [usize; 4],
+    phases_values: [SignalRef; 4],
     phases_e2e: E2eSender,
-}
-
-/// What an EMA board measures, for its feedback frames.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct BoardMeasurements {
-    /// Rotor angle mod 2π, rad.
-    pub resolver_rad: f64,
-    /// Motor speed, rad/s.
-    pub motor_speed_rad_s: f64,
-    /// Stroke (LVDT), mm.
-    pub stroke_mm: f64,
-    /// Phase currents, A.
-    pub phase_currents_a: [f64; 3],
-    /// Force along the actuator line, N.
-    pub load_n: f64,
 }
 
 /// One vehicle message resolved in the DBC: optional in a user's DBC, like `TVC_LOOP`.
 #[derive(Debug)]
 struct VehicleMessage {
     index: usize,
-    /// The value signals in [`VEHICLE_MESSAGES`] order; the first `count` are used.
-    signals: [usize; 4],
+    /// The value signals in [`VEHICLE_MESSAGES`] order, and what each carries; the first
+    /// `count` are used.
+    signals: [(usize, Option<SignalRef>); 4],
     count: usize,
     /// Sealed with counter and CRC when the DBC defines them for this message.
     e2e: Option<E2eSender>,
@@ -232,26 +169,6 @@ struct VehicleMessage {
     /// cycles without EMA status frames, so that no cycle's burst outlasts a 1 ms period on a
     /// 1 Mbit/s bus.
     phase: u64,
-}
-
-impl VehicleTelemetry {
-    /// The values of vehicle message `k` (in [`VEHICLE_MESSAGES`] order; unused slots 0).
-    fn values(&self, k: usize) -> [f64; 4] {
-        let [a, b, c] = match k {
-            0 => self.rate_b_rad_s,
-            1 => self.specific_force_b_m_s2,
-            3 => self.position_w_m,
-            4 => self.velocity_w_m_s,
-            ATTITUDE => {
-                // q and -q are the same rotation: the frame carries the one with w >= 0.
-                let q = self.attitude_wb;
-                return if q[0] < 0.0 { q.map(|v| -v) } else { q };
-            }
-            5 => return [self.gimbal_deg[0], self.gimbal_deg[1], self.thrust_n, self.propellant_kg],
-            _ => return [self.slosh_deg[0][0], self.slosh_deg[0][1], self.slosh_deg[1][0], self.slosh_deg[1][1]],
-        };
-        [a, b, c, 0.0]
-    }
 }
 
 /// The loop-health message (`TVC_LOOP`): optional in a user's DBC.
@@ -279,35 +196,7 @@ fn protected(db: &Database, index: usize, name: &'static str) -> Result<(), Prot
     db.messages[index].e2e.map(|_| ()).ok_or(ProtocolError::Unprotected(name))
 }
 
-/// Check a protected command-like frame (TVC_CMD, a board's demand) and count a rejection
-/// as a bad CRC (a wrong data ID nibble too: both say the frame is not what we expect) or a
-/// bad counter; true when accepted.
-pub(crate) fn e2e_accepts(
-    receiver: &mut E2eReceiver,
-    m: &MessageDef,
-    frame: &Frame,
-    counters: &mut RxCounters,
-) -> bool {
-    match receiver.check(m, frame) {
-        Ok(()) => true,
-        Err(E2eError::BadCrc { .. }) | Err(E2eError::WrongDataId { .. }) => {
-            counters.bad_crc += 1;
-            false
-        }
-        Err(E2eError::RepeatedCounter(_)) | Err(E2eError::CounterJump { .. }) | Err(E2eError::InvalidCounter(_)) => {
-            counters.bad_counter += 1;
-            false
-        }
-    }
-}
-
-/// Cycles between two sends of a message with this cycle time (at least every cycle).
-fn every_cycles(m: &MessageDef, period_s: f64) -> u64 {
-    let cycle_s = f64::from(m.cycle_time_ms.unwrap_or(0)) / 1000.0;
-    ((cycle_s / period_s).round() as u64).max(1)
-}
-
-impl BenchProtocol {
+impl ReferenceProtocol {
     /// Resolve the bench's messages in `db`.
     pub fn new(db: Database, period_s: f64, max_counter_jump: u16) -> Result<Self, ProtocolError> {
         let sync = message(&db, "SYNC")?;
@@ -341,9 +230,9 @@ impl BenchProtocol {
         for (slot, (name, names)) in vehicle.iter_mut().zip(VEHICLE_MESSAGES) {
             let Some(index) = db.message_index(name) else { continue };
             let m = &db.messages[index];
-            let mut signals = [0usize; 4];
-            for (j, &signal_name) in names.iter().enumerate() {
-                signals[j] = signal(m, name, signal_name)?;
+            let mut signals = [(0usize, None); 4];
+            for (j, &(signal_name, value)) in names.iter().enumerate() {
+                signals[j] = (signal(m, name, signal_name)?, SignalRef::find(value));
             }
             *slot = Some(VehicleMessage {
                 index,
@@ -394,6 +283,7 @@ impl BenchProtocol {
                         signal(fm, names[1], "MotorSpeed")?,
                         signal(fm, names[1], "Stroke")?,
                     ],
+                    feedback_values: resolve_all(BOARD_FEEDBACK_VALUES[k]),
                     feedback_e2e: E2eSender::default(),
                     phases: p,
                     phases_signals: [
@@ -402,11 +292,14 @@ impl BenchProtocol {
                         signal(pm, names[2], "CurrentC")?,
                         signal(pm, names[2], "Load")?,
                     ],
+                    phases_values: resolve_all(BOARD_PHASES_VALUES[k]),
                     phases_e2e: E2eSender::default(),
                 });
             }
         }
-        Ok(BenchProtocol {
+        Ok(ReferenceProtocol {
+            status_values: EMA_STATUS_VALUES.map(resolve_all),
+            state_values: resolve_all(STATE_VALUES),
             demand,
             voltage,
             feedback,
@@ -444,23 +337,8 @@ impl BenchProtocol {
         })
     }
 
-    /// The DBC in use.
-    pub fn database(&self) -> &Database {
-        &self.db
-    }
-
-    /// Receive counters.
-    pub fn counters(&self) -> RxCounters {
-        self.counters
-    }
-
-    /// Telemetry values clamped to their DBC range so far.
-    pub fn tx_clamped(&self) -> u64 {
-        self.tx_clamped
-    }
-
     /// Classify and check one received frame; what a valid one asks is returned.
-    pub fn receive(&mut self, rx: &RxFrame) -> (FrameKind, Option<Inbound>) {
+    fn receive_one(&mut self, rx: &RxFrame) -> (FrameKind, Option<Inbound>) {
         self.counters.frames += 1;
         let frame = &rx.frame;
         let Some(index) = self.db.index_of_id(frame.id()) else {
@@ -526,23 +404,21 @@ impl BenchProtocol {
         (FrameKind::Command, Some(Inbound::Command(command)))
     }
 
-    /// Queue actuator `k`'s board feedback (EMA*_FEEDBACK, EMA*_PHASES) for the
-    /// ema_controller cut point (every cycle; call before `telemetry`).
-    pub fn board_feedback(&mut self, k: usize, b: &BoardMeasurements, out: &mut impl FnMut(Frame)) {
+    /// Queue actuator `k`'s board feedback (EMA*_FEEDBACK, EMA*_PHASES) for a board at its
+    /// cut point (every cycle; before the telemetry).
+    fn board_feedback(&mut self, k: usize, snapshot: &Snapshot, out: &mut dyn FnMut(Frame)) {
         let Some(fb) = self.feedback[k].as_mut() else { return };
         let m = &self.db.messages[fb.feedback];
         let mut frame = m.new_frame();
-        let values = [b.resolver_rad.rem_euclid(std::f64::consts::TAU), b.motor_speed_rad_s, b.stroke_mm];
-        for (j, v) in values.into_iter().enumerate() {
-            self.tx_clamped += u64::from(m.signals[fb.feedback_signals[j]].encode(frame.data_mut(), v));
+        for (&signal, value) in fb.feedback_signals.iter().zip(&fb.feedback_values) {
+            self.tx_clamped += u64::from(m.signals[signal].encode(frame.data_mut(), value.value(snapshot)));
         }
         fb.feedback_e2e.seal(m, &mut frame);
         out(frame);
         let m = &self.db.messages[fb.phases];
         let mut frame = m.new_frame();
-        let i = b.phase_currents_a;
-        for (j, v) in [i[0], i[1], i[2], b.load_n].into_iter().enumerate() {
-            self.tx_clamped += u64::from(m.signals[fb.phases_signals[j]].encode(frame.data_mut(), v));
+        for (&signal, value) in fb.phases_signals.iter().zip(&fb.phases_values) {
+            self.tx_clamped += u64::from(m.signals[signal].encode(frame.data_mut(), value.value(snapshot)));
         }
         fb.phases_e2e.seal(m, &mut frame);
         out(frame);
@@ -556,7 +432,8 @@ impl BenchProtocol {
     /// the DBC range are clamped and counted in [`tx_clamped`](Self::tx_clamped), except a
     /// quaternion component that rounds to +1, which the Q15 format cannot hold: it is sent as
     /// the largest code without counting. The quaternion goes out with w >= 0.
-    pub fn vehicle_telemetry(&mut self, cycle: u64, v: &VehicleTelemetry, out: &mut impl FnMut(Frame)) {
+    pub(crate) fn vehicle_frames(&mut self, snapshot: &Snapshot, out: &mut dyn FnMut(Frame)) {
+        let cycle = snapshot.cycle;
         for (k, slot) in self.vehicle.iter_mut().enumerate() {
             let Some(vm) = slot.as_mut() else { continue };
             if cycle % vm.every_cycles != vm.phase {
@@ -564,8 +441,8 @@ impl BenchProtocol {
             }
             let m = &self.db.messages[vm.index];
             let mut frame = m.new_frame();
-            let values = v.values(k);
-            for (&signal_index, &value) in vm.signals[..vm.count].iter().zip(&values) {
+            for &(signal_index, source) in &vm.signals[..vm.count] {
+                let value = source.map_or(0.0, |v| v.value(snapshot));
                 let s = &m.signals[signal_index];
                 let value = if k == ATTITUDE && value > s.max && value < 1.0 + 0.5 * s.factor { s.max } else { value };
                 if s.encode(frame.data_mut(), value) {
@@ -579,20 +456,11 @@ impl BenchProtocol {
         }
     }
 
-    /// Queue this cycle's telemetry: EMA statuses when due, the loop's health when due and
-    /// asked for (`loop_status`), then TVC_STATE (always last).
-    #[allow(clippy::too_many_arguments)] // one frame set per cycle, built in one place
-    pub fn telemetry(
-        &mut self,
-        cycle: u64,
-        pitch_deg: f64,
-        yaw_deg: f64,
-        watchdog_tripped: bool,
-        status: &[EmaStatus; 2],
-        loop_status: Option<&LoopStatus>,
-        out: &mut impl FnMut(Frame),
-    ) {
-        if let (Some(l), Some(health)) = (self.loop_status.as_mut(), loop_status) {
+    /// Queue this cycle's telemetry: the loop's health when due and known (realtime runs),
+    /// EMA statuses when due, then TVC_STATE (always last).
+    fn telemetry(&mut self, snapshot: &Snapshot, out: &mut dyn FnMut(Frame)) {
+        let cycle = snapshot.cycle;
+        if let (Some(l), Some(health)) = (self.loop_status.as_mut(), snapshot.loop_status.as_ref()) {
             if cycle.is_multiple_of(l.every_cycles) {
                 let m = &self.db.messages[l.index];
                 let mut frame = m.new_frame();
@@ -611,12 +479,11 @@ impl BenchProtocol {
             }
         }
         if cycle.is_multiple_of(self.status_every_cycles) {
-            for (k, s) in status.iter().enumerate() {
+            for k in 0..2 {
                 let m = &self.db.messages[self.status[k]];
                 let mut frame = m.new_frame();
-                let values = [s.stroke_mm, s.stroke_rate_mm_s, s.motor_speed_rad_s, s.motor_torque_n_m, s.force_n];
-                for (j, value) in values.iter().enumerate() {
-                    if m.signals[self.status_signals[k][j]].encode(frame.data_mut(), *value) {
+                for (j, value) in self.status_values[k].iter().enumerate() {
+                    if m.signals[self.status_signals[k][j]].encode(frame.data_mut(), value.value(snapshot)) {
                         self.tx_clamped += 1;
                     }
                 }
@@ -628,11 +495,12 @@ impl BenchProtocol {
             let m = &self.db.messages[self.state];
             let mut frame = m.new_frame();
             let data = frame.data_mut();
+            let [pitch, yaw] = self.state_values.map(|v| v.value(snapshot));
             let clamped =
-                [m.signals[self.state_pitch].encode(data, pitch_deg), m.signals[self.state_yaw].encode(data, yaw_deg)];
+                [m.signals[self.state_pitch].encode(data, pitch), m.signals[self.state_yaw].encode(data, yaw)];
             m.signals[self.state_cycle].encode_raw(data, cycle & 0xFFFF);
             if let Some(w) = self.state_watchdog {
-                m.signals[w].encode_raw(data, u64::from(watchdog_tripped));
+                m.signals[w].encode_raw(data, u64::from(snapshot.watchdog_tripped));
             }
             self.tx_clamped += clamped.iter().filter(|c| **c).count() as u64;
             self.state_e2e.seal(m, &mut frame);
@@ -641,18 +509,61 @@ impl BenchProtocol {
     }
 }
 
+impl Protocol for ReferenceProtocol {
+    fn receive(&mut self, rx: &RxFrame) -> (FrameKind, Inbounds) {
+        let (kind, inbound) = self.receive_one(rx);
+        (kind, inbound.map_or_else(Inbounds::default, Inbounds::one))
+    }
+
+    /// The vehicle frames (with a vehicle), each board's feedback at its cut point, the
+    /// EMA statuses and loop health when due, TVC_STATE last.
+    fn transmit(&mut self, snapshot: &Snapshot, out: &mut dyn FnMut(Frame)) {
+        if snapshot.vehicle.is_some() {
+            self.vehicle_frames(snapshot, out);
+        }
+        for k in 0..2 {
+            if snapshot.at_board[k] {
+                self.board_feedback(k, snapshot, out);
+            }
+        }
+        self.telemetry(snapshot, out);
+    }
+
+    fn counters(&self) -> RxCounters {
+        self.counters
+    }
+
+    fn tx_clamped(&self) -> u64 {
+        self.tx_clamped
+    }
+
+    fn database(&self) -> &Database {
+        &self.db
+    }
+
+    fn fd_message(&self) -> Option<&str> {
+        self.db.messages.iter().find(|m| m.fd).map(|m| m.name.as_str())
+    }
+
+    /// SYNC and TVC_CMD.
+    fn periodic_rx(&self) -> Vec<(CanId, String)> {
+        ["SYNC", "TVC_CMD"].iter().filter_map(|name| self.db.message(name).map(|m| (m.id, m.name.clone()))).collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use can_protocol::{CanId, E2eReceiver, TVC_BENCH_DBC};
+    use can_protocol::TVC_BENCH_DBC;
+    use vehicle_loop::vehicle::VehicleOutputs;
 
     const PERIOD_S: f64 = 0.001;
 
-    fn protocol_from(text: &str, period_s: f64) -> BenchProtocol {
-        BenchProtocol::new(Database::from_dbc_str(text).expect("DBC loads"), period_s, 2).expect("resolves")
+    fn protocol_from(text: &str, period_s: f64) -> ReferenceProtocol {
+        ReferenceProtocol::new(Database::from_dbc_str(text).expect("DBC loads"), period_s, 2).expect("resolves")
     }
 
-    fn protocol() -> BenchProtocol {
+    fn protocol() -> ReferenceProtocol {
         protocol_from(TVC_BENCH_DBC, PERIOD_S)
     }
 
@@ -684,45 +595,70 @@ mod tests {
         out
     }
 
-    fn sample() -> VehicleTelemetry {
+    /// A vehicle's outputs with the true gimbal angles: what the vehicle frames carry.
+    #[derive(Clone, Copy, Debug, Default)]
+    struct VehicleSample {
+        outputs: VehicleOutputs,
+        gimbal_deg: [f64; 2],
+    }
+
+    fn vehicle_at(attitude_wb: [f64; 4]) -> VehicleSample {
+        VehicleSample { outputs: VehicleOutputs { attitude_wb, ..VehicleOutputs::default() }, gimbal_deg: [0.0; 2] }
+    }
+
+    fn sample() -> VehicleSample {
         let q = [0.98, 0.05, -0.17, 0.09];
         let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
-        VehicleTelemetry {
-            rate_b_rad_s: [0.12345, -1.98765, 3.2],
-            specific_force_b_m_s2: [38.1234, -0.0049, -65.5],
-            attitude_wb: q.map(|v| v / n),
-            position_w_m: [1234.567, -9876.543, 0.004],
-            velocity_w_m_s: [345.6789, -1000.0004, -0.0007],
+        let slosh_deg: [[f64; 2]; 2] = [[1.234, -2.3456], [-300.0, 0.0041]];
+        VehicleSample {
+            outputs: VehicleOutputs {
+                rate_b_rad_s: [0.12345, -1.98765, 3.2],
+                specific_force_b_m_s2: [38.1234, -0.0049, -65.5],
+                attitude_wb: q.map(|v| v / n),
+                position_w_m: [1234.567, -9876.543, 0.004],
+                velocity_w_m_s: [345.6789, -1000.0004, -0.0007],
+                thrust_n: 40123.4,
+                propellant_kg: 2345.67,
+                slosh_rad: slosh_deg.map(|a| a.map(f64::to_radians)),
+                ..VehicleOutputs::default()
+            },
             gimbal_deg: [-5.4321, 3.2109],
-            thrust_n: 40123.4,
-            propellant_kg: 2345.67,
-            slosh_deg: [[1.234, -2.3456], [-300.0, 0.0041]],
         }
     }
 
-    /// (message, signal, value) of every vehicle signal of `v`.
-    fn expected(v: &VehicleTelemetry) -> Vec<(&'static str, &'static str, f64)> {
+    fn snapshot(cycle: u64, v: &VehicleSample) -> Snapshot {
+        Snapshot {
+            cycle,
+            vehicle: Some(v.outputs),
+            gimbal_true_rad: v.gimbal_deg.map(f64::to_radians),
+            ..Snapshot::default()
+        }
+    }
+
+    /// (message, signal, value) of every vehicle signal of `v`, read through the catalogue.
+    fn expected(v: &VehicleSample) -> Vec<(&'static str, &'static str, f64)> {
+        let s = snapshot(0, v);
         let mut out = Vec::new();
-        for (k, (message, names)) in VEHICLE_MESSAGES.iter().enumerate() {
-            for (name, value) in names.iter().zip(v.values(k)) {
-                out.push((*message, *name, value));
+        for (message, names) in VEHICLE_MESSAGES {
+            for (name, value) in names {
+                out.push((message, *name, SignalRef::find(value).unwrap().value(&s)));
             }
         }
         out
     }
 
-    fn frames(p: &mut BenchProtocol, cycle: u64, v: &VehicleTelemetry) -> Vec<Frame> {
+    fn frames(p: &mut ReferenceProtocol, cycle: u64, v: &VehicleSample) -> Vec<Frame> {
         let mut out = Vec::new();
-        p.vehicle_telemetry(cycle, v, &mut |f| out.push(f));
+        p.vehicle_frames(&snapshot(cycle, v), &mut |f| out.push(f));
         out
     }
 
     /// Every vehicle frame over one period of the slowest message (cycles 0..10).
-    fn one_round(p: &mut BenchProtocol, v: &VehicleTelemetry) -> Vec<Frame> {
+    fn one_round(p: &mut ReferenceProtocol, v: &VehicleSample) -> Vec<Frame> {
         (0..10).flat_map(|cycle| frames(p, cycle, v)).collect()
     }
 
-    fn name_of(p: &BenchProtocol, f: &Frame) -> &'static str {
+    fn name_of(p: &ReferenceProtocol, f: &Frame) -> &'static str {
         let m = &p.database().messages[p.database().index_of_id(f.id()).expect("a DBC message")];
         VEHICLE_MESSAGES.iter().find(|(n, _)| *n == m.name).expect("a vehicle message").0
     }
@@ -797,7 +733,7 @@ mod tests {
     #[test]
     fn a_vehicle_message_without_a_signal_is_refused() {
         let text = TVC_BENCH_DBC.replace(" SG_ Thrust : ", " SG_ ThrustMag : ");
-        let err = BenchProtocol::new(Database::from_dbc_str(&text).unwrap(), PERIOD_S, 2).unwrap_err();
+        let err = ReferenceProtocol::new(Database::from_dbc_str(&text).unwrap(), PERIOD_S, 2).unwrap_err();
         assert!(matches!(err, ProtocolError::MissingSignal { message: "VEH_ENGINE", signal: "Thrust" }), "{err}");
     }
 
@@ -813,7 +749,7 @@ mod tests {
         let mut checked = 0;
         for cycle in 0..40 {
             let mut v = sample();
-            v.rate_b_rad_s[0] = 0.001 * cycle as f64;
+            v.outputs.rate_b_rad_s[0] = 0.001 * cycle as f64;
             for f in frames(&mut p, cycle, &v) {
                 let index = db.index_of_id(f.id()).unwrap();
                 let m = &db.messages[index];
@@ -842,11 +778,11 @@ mod tests {
     fn out_of_range_values_are_clamped_and_counted() {
         let mut p = protocol();
         let mut v = sample();
-        v.rate_b_rad_s[2] = 10.0;
-        v.position_w_m[0] = 2.0e4;
-        v.velocity_w_m_s[1] = -1.0e9;
-        v.thrust_n = -1.0;
-        v.slosh_deg[1][1] = f64::NAN;
+        v.outputs.rate_b_rad_s[2] = 10.0;
+        v.outputs.position_w_m[0] = 2.0e4;
+        v.outputs.velocity_w_m_s[1] = -1.0e9;
+        v.outputs.thrust_n = -1.0;
+        v.outputs.slosh_rad[1][1] = f64::NAN;
         let sent = one_round(&mut p, &v);
         // RateZ is clamped in each of the ten cycles, the others once.
         assert_eq!(p.tx_clamped(), 10 + 4);
@@ -865,7 +801,7 @@ mod tests {
     #[test]
     fn the_quaternion_goes_out_with_w_positive_and_plus_one_is_not_clamping() {
         let mut p = protocol();
-        let quat = |p: &BenchProtocol, f: &[Frame]| {
+        let quat = |p: &ReferenceProtocol, f: &[Frame]| {
             let m = p.database().message("VEH_ATTITUDE").unwrap();
             let f = f.iter().find(|f| f.id() == m.id).unwrap();
             ["QuatW", "QuatX", "QuatY", "QuatZ"].map(|n| m.signal(n).unwrap().decode(f.data()))
@@ -879,7 +815,7 @@ mod tests {
             ([-0.6, 0.8, 0.0, 0.0], [0.6, -0.8, 0.0, 0.0]),
             ([0.999_999_9, 0.0, 0.0, 4.0e-4], [max, 0.0, 0.0, 13.0 / 32768.0]),
         ] {
-            let v = VehicleTelemetry { attitude_wb: q, ..VehicleTelemetry::default() };
+            let v = vehicle_at(q);
             let sent = frames(&mut p, 0, &v);
             let got = quat(&p, &sent);
             for j in 0..4 {
@@ -888,7 +824,7 @@ mod tests {
         }
         assert_eq!(p.tx_clamped(), 0);
         // A component really beyond 1 (not a unit quaternion) is clamping.
-        let v = VehicleTelemetry { attitude_wb: [1.2, 0.0, 0.0, 0.0], ..VehicleTelemetry::default() };
+        let v = vehicle_at([1.2, 0.0, 0.0, 0.0]);
         frames(&mut p, 0, &v);
         assert_eq!(p.tx_clamped(), 1);
     }

@@ -1,0 +1,128 @@
+//! Configuration → bench, in one call: the protocol binding (the reference protocol, or the
+//! DBC with the configured mapping), the mechanics, the sensors, the watchdog and the fault
+//! scenario, checked against each other, handed to [`TvcBench::new`] whole.
+
+use can_protocol::Database;
+use ema_models::ParamError;
+use thiserror::Error;
+use vehicle_loop::mechanics::{new_mechanics, Mechanics};
+
+use crate::config::{BenchConfig, ConfigError};
+use crate::faults::FaultSet;
+use crate::mapping::{MappedProtocol, MappingContext, MappingFile};
+use crate::protocol::{Protocol, ProtocolError, ReferenceProtocol};
+use crate::sensors::ActuatorSensors;
+use crate::signals::{CSV_COLUMNS, VEHICLE_CSV_COLUMNS};
+use crate::system::{BenchParts, TvcBench};
+use crate::watchdog::Watchdog;
+
+/// Why a configuration makes no bench.
+#[derive(Debug, Error)]
+pub enum BuildError {
+    /// A key of the configuration or of its mapping file.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The DBC lacks what the reference protocol needs.
+    #[error("{path}: {source}")]
+    Protocol {
+        /// The DBC file.
+        path: String,
+        /// Why.
+        source: ProtocolError,
+    },
+}
+
+/// What the bench is built from besides the configuration.
+#[derive(Clone, Copy, Debug)]
+pub struct BuildInputs<'a> {
+    /// The configuration's name, for errors.
+    pub config_name: &'a str,
+    /// The DBC the configuration names (or the embedded reference DBC).
+    pub database: &'a Database,
+    /// Its name, for errors.
+    pub dbc_name: &'a str,
+    /// Send the loop's health (TVC_LOOP): realtime runs.
+    pub send_loop_status: bool,
+}
+
+/// The bench `config` describes.
+pub fn build_bench(config: &BenchConfig, inputs: BuildInputs) -> Result<TvcBench, BuildError> {
+    let c = config;
+    let key_error =
+        |e: ParamError| ConfigError::Key { file: inputs.config_name.to_string(), key: e.field, reason: e.reason };
+    let protocol = build_protocol(c, inputs)?;
+    let mechanics = new_mechanics(&c.stand, c.vehicle.as_ref(), &c.actuator_params()).map_err(key_error)?;
+    check_step(c, mechanics.as_ref()).map_err(key_error)?;
+    let mut sensors = [ActuatorSensors::default(), ActuatorSensors::default()];
+    for (k, (slot, a)) in sensors.iter_mut().zip(&c.actuator).enumerate() {
+        *slot =
+            ActuatorSensors::new(a, c.loop_.period_s).map_err(|e| key_error(e.within(&format!("actuator[{k}]"))))?;
+    }
+    let cut_points = [c.actuator[0].cut_point, c.actuator[1].cut_point];
+    let faults = if c.fault.is_empty() {
+        None
+    } else {
+        let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
+        let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level(), a.motor.level())).collect();
+        if let Some((i, why)) = FaultSet::check_models(&c.fault, &names, &levels) {
+            return Err(key_error(ParamError::new(format!("fault[{i}].kind"), why)).into());
+        }
+        Some(FaultSet::new(&c.fault, &names, inputs.database, c.loop_.period_s).map_err(key_error)?)
+    };
+    let vehicle_columns = if c.vehicle.is_some() { &VEHICLE_CSV_COLUMNS[..] } else { &[][..] };
+    Ok(TvcBench::new(BenchParts {
+        protocol,
+        mechanics,
+        gimbal_limit_deg: c.stand.gimbal_limit_deg,
+        period_s: c.loop_.period_s,
+        substeps: c.loop_.substeps,
+        cut_points,
+        sensors,
+        watchdog: c.watchdog.as_ref().map(|w| Watchdog::new(w, c.loop_.period_s, cut_points)),
+        faults,
+        send_loop_status: inputs.send_loop_status,
+        signal_columns: CSV_COLUMNS.iter().chain(vehicle_columns).map(|s| s.to_string()).collect(),
+    }))
+}
+
+/// The protocol binding: the reference protocol's names in the DBC, or the configured mapping.
+pub fn build_protocol(c: &BenchConfig, inputs: BuildInputs) -> Result<Box<dyn Protocol>, BuildError> {
+    let Some(path) = &c.bus.mapping else {
+        let protocol = ReferenceProtocol::new(inputs.database.clone(), c.loop_.period_s, c.bus.max_counter_jump)
+            .map_err(|source| BuildError::Protocol { path: inputs.dbc_name.to_string(), source })?;
+        return Ok(Box::new(protocol));
+    };
+    let mapping = MappingFile::from_file(path)?;
+    let file = path.display().to_string();
+    let ctx = MappingContext {
+        period_s: c.loop_.period_s,
+        max_counter_jump: c.bus.max_counter_jump,
+        has_vehicle: c.vehicle.is_some(),
+        torque_constants_n_m_per_a: [
+            c.actuator[0].torque_constant_n_m_per_a(),
+            c.actuator[1].torque_constant_n_m_per_a(),
+        ],
+        file: &file,
+    };
+    Ok(Box::new(MappedProtocol::new(inputs.database.clone(), &mapping, ctx)?))
+}
+
+/// The physics step must resolve the stiffest mode of the chosen models.
+fn check_step(c: &BenchConfig, mechanics: &dyn Mechanics) -> Result<(), ParamError> {
+    let step_s = c.loop_.period_s / f64::from(c.loop_.substeps);
+    let (max_step_s, limited_by) = mechanics.max_step_s();
+    if step_s <= max_step_s {
+        return Ok(());
+    }
+    let needed = (c.loop_.period_s / max_step_s).ceil();
+    Err(ParamError::new(
+        "loop.substeps",
+        format!(
+            "a physics step of {:.1} us is too large for {limited_by}: the largest step allowed is {:.1} us \
+             (substeps >= {needed} at period {} s)",
+            step_s * 1e6,
+            max_step_s * 1e6,
+            c.loop_.period_s
+        ),
+    ))
+}

@@ -1,0 +1,355 @@
+//! The signal catalogue: every quantity the bench can log or send, once, by one name.
+//!
+//! A name is hierarchical (`gimbal.`, `ema1.`/`ema2.`, `vehicle.`, `loop.`), ends with its
+//! unit (`_deg`, `_mm`, `_rad_s`, none for a count or a quaternion component), and says
+//! `_true` (the model's state) or `_meas` (what a sensor reads: the stroke transducer, a
+//! board's resolver, speed, current and load sensors, with their models and faults) wherever
+//! both exist; `_cmd` is the command in force. A few quantities are offered in two units
+//! (the stroke in mm for `signals.csv`, in m for a user protocol): each name still means one
+//! thing. `signals.csv` ([`CSV_COLUMNS`], [`VEHICLE_CSV_COLUMNS`]), the user protocols'
+//! `from` names and the reference protocol's frames all read [`Snapshot`] through this one
+//! table; names are resolved to getters once, at start ([`SignalRef`]).
+
+use ema_models::EmaOutputs;
+use hil_core::LoopStatus;
+use vehicle_loop::vehicle::VehicleOutputs;
+
+/// What each actuator's sensors read this cycle (the stroke transducer; a board's resolver,
+/// speed, phase-current and load sensors), SI units.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EmaMeasurements {
+    /// Stroke (LVDT, after its model and any sensor fault), m.
+    pub stroke_m: f64,
+    /// Rotor angle, unwrapped, rad.
+    pub motor_angle_rad: f64,
+    /// Motor speed, rad/s.
+    pub motor_speed_rad_s: f64,
+    /// Phase currents a, b, c, A.
+    pub phase_currents_a: [f64; 3],
+    /// Force along the actuator line (load cell), N.
+    pub force_n: f64,
+}
+
+/// Everything the bench knows at the end of a cycle: what every consumer reads.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Snapshot {
+    /// The cycle just run.
+    pub cycle: u64,
+    /// Model time at the end of the cycle, s.
+    pub time_s: f64,
+    /// Gimbal command in force (pitch, yaw), deg.
+    pub gimbal_cmd_deg: [f64; 2],
+    /// Gimbal deflection recovered from the measured strokes (as the EMA controllers do), deg.
+    pub gimbal_meas_deg: [f64; 2],
+    /// True gimbal deflection, rad.
+    pub gimbal_true_rad: [f64; 2],
+    /// Stroke commands of the two actuators, m.
+    pub stroke_cmd_m: [f64; 2],
+    /// The actuators' true outputs.
+    pub ema: [EmaOutputs; 2],
+    /// What their sensors read.
+    pub meas: [EmaMeasurements; 2],
+    /// Whether each actuator is at a board cut point (its board gets feedback frames).
+    pub at_board: [bool; 2],
+    /// The command watchdog has tripped.
+    pub watchdog_tripped: bool,
+    /// The vehicle's state, when the mechanics is a vehicle.
+    pub vehicle: Option<VehicleOutputs>,
+    /// The loop's health (realtime runs only; absent when stepped, so frames stay identical).
+    pub loop_status: Option<LoopStatus>,
+}
+
+/// Whether a signal is the model's state, a sensor's reading, a command, or neither.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// The model's state (`_true` where a measured one exists too).
+    True,
+    /// What a sensor reads (`_meas`).
+    Measured,
+    /// A command in force (`_cmd`).
+    Command,
+    /// Bookkeeping: cycle, time, the loop's health, the watchdog.
+    Bench,
+}
+
+type Global = fn(&Snapshot) -> f64;
+type PerEma = fn(&Snapshot, usize) -> f64;
+
+/// Signals that belong to neither actuator.
+const GLOBAL: [(&str, Kind, Global); 12] = [
+    ("cycle", Kind::Bench, |s| s.cycle as f64),
+    ("time_s", Kind::Bench, |s| s.time_s),
+    ("watchdog_tripped", Kind::Bench, |s| f64::from(u8::from(s.watchdog_tripped))),
+    ("gimbal.pitch_cmd_deg", Kind::Command, |s| s.gimbal_cmd_deg[0]),
+    ("gimbal.yaw_cmd_deg", Kind::Command, |s| s.gimbal_cmd_deg[1]),
+    ("gimbal.pitch_meas_deg", Kind::Measured, |s| s.gimbal_meas_deg[0]),
+    ("gimbal.yaw_meas_deg", Kind::Measured, |s| s.gimbal_meas_deg[1]),
+    ("gimbal.pitch_true_deg", Kind::True, |s| s.gimbal_true_rad[0].to_degrees()),
+    ("gimbal.yaw_true_deg", Kind::True, |s| s.gimbal_true_rad[1].to_degrees()),
+    ("loop.overruns", Kind::Bench, |s| s.loop_status.map_or(0.0, |l| l.overruns as f64)),
+    ("loop.compute_time_s", Kind::Bench, |s| s.loop_status.map_or(0.0, |l| l.last_compute_ns as f64 * 1e-9)),
+    ("loop.wake_latency_s", Kind::Bench, |s| s.loop_status.map_or(0.0, |l| l.wake_latency_ns as f64 * 1e-9)),
+];
+
+/// Each actuator's signals, named `ema1.<name>` and `ema2.<name>`.
+const PER_EMA: [(&str, Kind, PerEma); 23] = [
+    ("stroke_cmd_m", Kind::Command, |s, k| s.stroke_cmd_m[k]),
+    ("stroke_cmd_mm", Kind::Command, |s, k| s.stroke_cmd_m[k] * 1e3),
+    ("stroke_true_m", Kind::True, |s, k| s.ema[k].stroke_m),
+    ("stroke_true_mm", Kind::True, |s, k| s.ema[k].stroke_m * 1e3),
+    ("stroke_meas_m", Kind::Measured, |s, k| s.meas[k].stroke_m),
+    ("stroke_meas_mm", Kind::Measured, |s, k| s.meas[k].stroke_m * 1e3),
+    ("stroke_rate_m_s", Kind::True, |s, k| s.ema[k].stroke_rate_m_s),
+    ("stroke_rate_mm_s", Kind::True, |s, k| s.ema[k].stroke_rate_m_s * 1e3),
+    ("motor_angle_true_rad", Kind::True, |s, k| s.ema[k].motor_angle_rad),
+    ("motor_angle_meas_rad", Kind::Measured, |s, k| s.meas[k].motor_angle_rad),
+    // The resolver reads the rotor angle modulo one turn.
+    ("resolver_meas_rad", Kind::Measured, |s, k| s.meas[k].motor_angle_rad.rem_euclid(std::f64::consts::TAU)),
+    ("motor_speed_true_rad_s", Kind::True, |s, k| s.ema[k].motor_speed_rad_s),
+    ("motor_speed_meas_rad_s", Kind::Measured, |s, k| s.meas[k].motor_speed_rad_s),
+    ("motor_torque_n_m", Kind::True, |s, k| s.ema[k].motor_torque_n_m),
+    ("force_true_n", Kind::True, |s, k| s.ema[k].force_n),
+    ("force_meas_n", Kind::Measured, |s, k| s.meas[k].force_n),
+    ("current_a", Kind::True, |s, k| s.ema[k].motor_current_a),
+    ("phase_a_current_true_a", Kind::True, |s, k| s.ema[k].phase_currents_a[0]),
+    ("phase_b_current_true_a", Kind::True, |s, k| s.ema[k].phase_currents_a[1]),
+    ("phase_c_current_true_a", Kind::True, |s, k| s.ema[k].phase_currents_a[2]),
+    ("phase_a_current_meas_a", Kind::Measured, |s, k| s.meas[k].phase_currents_a[0]),
+    ("phase_b_current_meas_a", Kind::Measured, |s, k| s.meas[k].phase_currents_a[1]),
+    ("phase_c_current_meas_a", Kind::Measured, |s, k| s.meas[k].phase_currents_a[2]),
+];
+
+/// The vehicle's signals (with `[vehicle]` only; 0 without one): body axes B, world W.
+const VEHICLE: [(&str, Global); 31] = [
+    ("vehicle.rate_x_rad_s", |s| vehicle(s, |v| v.rate_b_rad_s[0])),
+    ("vehicle.rate_y_rad_s", |s| vehicle(s, |v| v.rate_b_rad_s[1])),
+    ("vehicle.rate_z_rad_s", |s| vehicle(s, |v| v.rate_b_rad_s[2])),
+    ("vehicle.rate_x_deg_s", |s| vehicle(s, |v| v.rate_b_rad_s[0].to_degrees())),
+    ("vehicle.rate_y_deg_s", |s| vehicle(s, |v| v.rate_b_rad_s[1].to_degrees())),
+    ("vehicle.rate_z_deg_s", |s| vehicle(s, |v| v.rate_b_rad_s[2].to_degrees())),
+    ("vehicle.specific_force_x_m_s2", |s| vehicle(s, |v| v.specific_force_b_m_s2[0])),
+    ("vehicle.specific_force_y_m_s2", |s| vehicle(s, |v| v.specific_force_b_m_s2[1])),
+    ("vehicle.specific_force_z_m_s2", |s| vehicle(s, |v| v.specific_force_b_m_s2[2])),
+    // q and −q are the same rotation: the one with w >= 0 (as the frames carry it).
+    ("vehicle.quat_w", |s| vehicle(s, |v| positive_w(v)[0])),
+    ("vehicle.quat_x", |s| vehicle(s, |v| positive_w(v)[1])),
+    ("vehicle.quat_y", |s| vehicle(s, |v| positive_w(v)[2])),
+    ("vehicle.quat_z", |s| vehicle(s, |v| positive_w(v)[3])),
+    ("vehicle.position_x_m", |s| vehicle(s, |v| v.position_w_m[0])),
+    ("vehicle.position_y_m", |s| vehicle(s, |v| v.position_w_m[1])),
+    ("vehicle.position_z_m", |s| vehicle(s, |v| v.position_w_m[2])),
+    ("vehicle.velocity_x_m_s", |s| vehicle(s, |v| v.velocity_w_m_s[0])),
+    ("vehicle.velocity_y_m_s", |s| vehicle(s, |v| v.velocity_w_m_s[1])),
+    ("vehicle.velocity_z_m_s", |s| vehicle(s, |v| v.velocity_w_m_s[2])),
+    ("vehicle.thrust_n", |s| vehicle(s, |v| v.thrust_n)),
+    ("vehicle.propellant_kg", |s| vehicle(s, |v| v.propellant_kg)),
+    ("vehicle.slosh1_y_deg", |s| vehicle(s, |v| v.slosh_rad[0][0].to_degrees())),
+    ("vehicle.slosh1_z_deg", |s| vehicle(s, |v| v.slosh_rad[0][1].to_degrees())),
+    ("vehicle.slosh2_y_deg", |s| vehicle(s, |v| v.slosh_rad[1][0].to_degrees())),
+    ("vehicle.slosh2_z_deg", |s| vehicle(s, |v| v.slosh_rad[1][1].to_degrees())),
+    ("vehicle.stand_force_x_n", |s| vehicle(s, |v| v.stand_force_b_n[0])),
+    ("vehicle.stand_force_y_n", |s| vehicle(s, |v| v.stand_force_b_n[1])),
+    ("vehicle.stand_force_z_n", |s| vehicle(s, |v| v.stand_force_b_n[2])),
+    ("vehicle.stand_moment_x_n_m", |s| vehicle(s, |v| v.stand_moment_b_n_m[0])),
+    ("vehicle.stand_moment_y_n_m", |s| vehicle(s, |v| v.stand_moment_b_n_m[1])),
+    ("vehicle.stand_moment_z_n_m", |s| vehicle(s, |v| v.stand_moment_b_n_m[2])),
+];
+
+fn vehicle(s: &Snapshot, get: impl Fn(&VehicleOutputs) -> f64) -> f64 {
+    s.vehicle.as_ref().map_or(0.0, get)
+}
+
+fn positive_w(v: &VehicleOutputs) -> [f64; 4] {
+    let q = v.attitude_wb;
+    if q[0] < 0.0 {
+        q.map(|c| -c)
+    } else {
+        q
+    }
+}
+
+/// The columns of `signals.csv` after `cycle,t_s`, in order.
+pub const CSV_COLUMNS: [&str; 18] = [
+    "gimbal.pitch_cmd_deg",
+    "gimbal.yaw_cmd_deg",
+    "gimbal.pitch_meas_deg",
+    "gimbal.yaw_meas_deg",
+    "ema1.stroke_true_mm",
+    "ema2.stroke_true_mm",
+    "ema1.stroke_cmd_mm",
+    "ema2.stroke_cmd_mm",
+    "ema1.stroke_rate_mm_s",
+    "ema2.stroke_rate_mm_s",
+    "ema1.motor_speed_true_rad_s",
+    "ema2.motor_speed_true_rad_s",
+    "ema1.motor_torque_n_m",
+    "ema2.motor_torque_n_m",
+    "ema1.force_true_n",
+    "ema2.force_true_n",
+    "ema1.current_a",
+    "ema2.current_a",
+];
+
+/// The columns `signals.csv` adds when the mechanics is a vehicle.
+pub const VEHICLE_CSV_COLUMNS: [&str; 26] = [
+    "vehicle.rate_x_deg_s",
+    "vehicle.rate_y_deg_s",
+    "vehicle.rate_z_deg_s",
+    "vehicle.specific_force_x_m_s2",
+    "vehicle.specific_force_y_m_s2",
+    "vehicle.specific_force_z_m_s2",
+    "vehicle.quat_w",
+    "vehicle.quat_x",
+    "vehicle.quat_y",
+    "vehicle.quat_z",
+    "vehicle.position_x_m",
+    "vehicle.position_y_m",
+    "vehicle.position_z_m",
+    "vehicle.velocity_x_m_s",
+    "vehicle.velocity_y_m_s",
+    "vehicle.velocity_z_m_s",
+    "vehicle.thrust_n",
+    "vehicle.propellant_kg",
+    "vehicle.slosh1_y_deg",
+    "vehicle.slosh1_z_deg",
+    "vehicle.slosh2_y_deg",
+    "vehicle.slosh2_z_deg",
+    "vehicle.stand_force_x_n",
+    "vehicle.stand_force_z_n",
+    "vehicle.stand_moment_y_n_m",
+    "vehicle.stand_moment_z_n_m",
+];
+
+/// A catalogue signal resolved once: reading it is one call, no lookup.
+#[derive(Clone, Copy)]
+pub struct SignalRef {
+    get: Getter,
+    kind: Kind,
+    vehicle: bool,
+}
+
+#[derive(Clone, Copy)]
+enum Getter {
+    Global(Global),
+    Ema(PerEma, usize),
+}
+
+impl std::fmt::Debug for SignalRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SignalRef").field("kind", &self.kind).field("vehicle", &self.vehicle).finish()
+    }
+}
+
+impl SignalRef {
+    /// The signal called `name`, if the catalogue has one.
+    pub fn find(name: &str) -> Option<SignalRef> {
+        if let Some((_, kind, get)) = GLOBAL.iter().find(|(n, _, _)| *n == name) {
+            return Some(SignalRef { get: Getter::Global(*get), kind: *kind, vehicle: false });
+        }
+        if let Some((_, get)) = VEHICLE.iter().find(|(n, _)| *n == name) {
+            return Some(SignalRef { get: Getter::Global(*get), kind: Kind::True, vehicle: true });
+        }
+        let (ema, quantity) = name.split_once('.')?;
+        let k = match ema {
+            "ema1" => 0,
+            "ema2" => 1,
+            _ => return None,
+        };
+        let (_, kind, get) = PER_EMA.iter().find(|(q, _, _)| *q == quantity)?;
+        Some(SignalRef { get: Getter::Ema(*get, k), kind: *kind, vehicle: false })
+    }
+
+    /// Its value in `snapshot`.
+    #[inline]
+    pub fn value(&self, snapshot: &Snapshot) -> f64 {
+        match self.get {
+            Getter::Global(get) => get(snapshot),
+            Getter::Ema(get, k) => get(snapshot, k),
+        }
+    }
+
+    /// True, measured, command or bench bookkeeping.
+    pub fn kind(&self) -> Kind {
+        self.kind
+    }
+
+    /// Whether it needs a vehicle (it reads 0 without one).
+    pub fn needs_vehicle(&self) -> bool {
+        self.vehicle
+    }
+}
+
+/// Every name in the catalogue, in table order.
+pub fn names() -> Vec<String> {
+    let mut names: Vec<String> = GLOBAL.iter().map(|(n, _, _)| n.to_string()).collect();
+    for k in 1..=2 {
+        names.extend(PER_EMA.iter().map(|(q, _, _)| format!("ema{k}.{q}")));
+    }
+    names.extend(VEHICLE.iter().map(|(n, _)| n.to_string()));
+    names
+}
+
+/// Resolve names that must exist (the fixed tables of `signals.csv` and the reference
+/// protocol); a missing one is a bug of those tables, caught by the tests.
+pub(crate) fn resolve_all<const N: usize>(names: [&str; N]) -> [SignalRef; N] {
+    names.map(|name| SignalRef::find(name).unwrap_or_else(|| panic!("`{name}` is not in the signal catalogue")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn snapshot() -> Snapshot {
+        let mut s = Snapshot { cycle: 7, time_s: 0.008, ..Snapshot::default() };
+        s.ema[1].stroke_m = 0.012;
+        s.meas[1].stroke_m = 0.0125;
+        s.meas[0].motor_angle_rad = 7.0;
+        s.gimbal_true_rad = [0.01, -0.02];
+        s
+    }
+
+    /// Names are unique, end with a unit or are a count, and carry `_true`/`_meas` by kind
+    /// wherever the other kind of the same quantity exists too.
+    #[test]
+    fn every_name_is_unique_and_says_true_or_measured_where_both_exist() {
+        let all = names();
+        let mut sorted = all.clone();
+        sorted.sort();
+        sorted.dedup();
+        assert_eq!(sorted.len(), all.len(), "duplicate names");
+        let quantity = |name: &str| name.replace("_true", "").replace("_meas", "");
+        let measured: Vec<String> =
+            all.iter().filter(|n| SignalRef::find(n).unwrap().kind() == Kind::Measured).map(|n| quantity(n)).collect();
+        for name in &all {
+            match SignalRef::find(name).unwrap().kind() {
+                Kind::Measured => assert!(name.contains("_meas"), "{name}"),
+                // A true quantity says so exactly when a measured one exists too.
+                Kind::True => assert_eq!(name.contains("_true"), measured.contains(&quantity(name)), "{name}"),
+                Kind::Command => assert!(name.contains("_cmd"), "{name}"),
+                Kind::Bench => {}
+            }
+        }
+    }
+
+    #[test]
+    fn the_csv_and_its_vehicle_columns_are_catalogue_names() {
+        for name in CSV_COLUMNS.iter().chain(&VEHICLE_CSV_COLUMNS) {
+            assert!(SignalRef::find(name).is_some(), "{name}");
+        }
+    }
+
+    #[test]
+    fn a_signal_reads_its_own_quantity_in_its_unit() {
+        let s = snapshot();
+        let read = |name: &str| SignalRef::find(name).unwrap().value(&s);
+        assert_eq!(read("cycle"), 7.0);
+        assert_eq!(read("ema2.stroke_true_mm"), 12.0);
+        assert_eq!(read("ema2.stroke_meas_m"), 0.0125);
+        assert!((read("ema1.resolver_meas_rad") - (7.0 - std::f64::consts::TAU)).abs() < 1e-12);
+        assert!((read("gimbal.yaw_true_deg") + 0.02f64.to_degrees()).abs() < 1e-12);
+        // Without a vehicle its quantities read 0.
+        assert_eq!(read("vehicle.thrust_n"), 0.0);
+        assert!(SignalRef::find("vehicle.thrust_n").unwrap().needs_vehicle());
+        assert!(SignalRef::find("ema3.stroke_true_m").is_none());
+    }
+}
