@@ -24,7 +24,7 @@ pub enum Command {
     Run(RunArgs),
     /// Measure the loop's own wake-up latency with no model work and cyclictest with the same
     /// period, priority, duration and CPU, in alternating rounds, and set the two side by side.
-    Latency(crate::latency::LatencyArgs),
+    Latency(LatencyArgs),
     /// Write report.html (self-contained, plots inline) and report.json for a run directory.
     Report(ReportArgs),
 }
@@ -96,4 +96,33 @@ fn clock_parser() -> impl clap::builder::TypedValueParser<Value = ClockKind> {
     use clap::builder::TypedValueParser as _;
     clap::builder::PossibleValuesParser::new(ClockKind::NAMES.map(|(name, _)| name))
         .map(|name| name.parse::<ClockKind>().expect("one of the possible values"))
+}
+
+/// Options of `tvc-hil latency`.
+#[derive(Debug, Args)]
+pub struct LatencyArgs {
+    /// How long each of the two measurements runs in all, s (whole seconds, as cyclictest takes).
+    #[arg(long, value_name = "S", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=86_400))]
+    pub duration: u64,
+    /// Turns each takes (at most one per second of duration).
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub rounds: u64,
+    /// Loop period, µs.
+    #[arg(long, value_name = "US", default_value_t = 1000, value_parser = clap::value_parser!(u64).range(10..=1_000_000))]
+    pub period_us: u64,
+    /// SCHED_FIFO priority 1..99 of both; 0 runs both at normal priority.
+    #[arg(long, value_name = "N", default_value_t = 80, value_parser = clap::value_parser!(u8).range(0..=99))]
+    pub priority: u8,
+    /// Pin both to this CPU.
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
+    /// Spin the last N µs before each deadline (the loop only: cyclictest has no such mode).
+    #[arg(long, value_name = "US", default_value_t = 0)]
+    pub busy_wait_us: u64,
+    /// Skip cyclictest (only the loop is measured).
+    #[arg(long)]
+    pub no_cyclictest: bool,
+    /// Write summary.json, histograms.json, cyclictest.json and the report here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
 }

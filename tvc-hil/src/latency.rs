@@ -8,48 +8,18 @@
 //! merged: on a machine whose noise drifts (a VM, a shared host), back-to-back halves would
 //! compare two different moments rather than two programs.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use clap::Args;
 use hil_core::rt::RtRequest;
 use hil_core::{BenchSystem, ClockMode, FrameKind, LoopStatus, LoopbackBus, RunLimits, Runner, RunnerOptions, RxFrame};
 use hil_core::{RunReport, TxQueue};
 use report::schema::{Histograms, LogRecord, RtRecord, Summary, SummaryTiming};
 
+use crate::cli::LatencyArgs;
 use crate::cyclictest::{self, CyclictestOutput, CyclictestParams, CyclictestResult};
 use crate::error::AppError;
 use report::machine::MachineFacts;
-
-/// Options of `tvc-hil latency`.
-#[derive(Debug, Args)]
-pub struct LatencyArgs {
-    /// How long each of the two measurements runs in all, s (whole seconds, as cyclictest takes).
-    #[arg(long, value_name = "S", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=86_400))]
-    pub duration: u64,
-    /// Turns each takes (at most one per second of duration).
-    #[arg(long, value_name = "N", default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=1000))]
-    pub rounds: u64,
-    /// Loop period, µs.
-    #[arg(long, value_name = "US", default_value_t = 1000, value_parser = clap::value_parser!(u64).range(10..=1_000_000))]
-    pub period_us: u64,
-    /// SCHED_FIFO priority 1..99 of both; 0 runs both at normal priority.
-    #[arg(long, value_name = "N", default_value_t = 80, value_parser = clap::value_parser!(u8).range(0..=99))]
-    pub priority: u8,
-    /// Pin both to this CPU.
-    #[arg(long, value_name = "N")]
-    pub cpu: Option<usize>,
-    /// Spin the last N µs before each deadline (the loop only: cyclictest has no such mode).
-    #[arg(long, value_name = "US", default_value_t = 0)]
-    pub busy_wait_us: u64,
-    /// Skip cyclictest (only the loop is measured).
-    #[arg(long)]
-    pub no_cyclictest: bool,
-    /// Write summary.json, histograms.json, cyclictest.json and the report here.
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-}
 
 /// A bench system with no models and no telemetry: what is left is the loop itself.
 #[derive(Debug, Default)]

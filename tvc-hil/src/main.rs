@@ -9,6 +9,7 @@ mod cli;
 mod cyclictest;
 mod error;
 mod latency;
+mod plan;
 mod run;
 mod summary;
 

@@ -12,7 +12,7 @@ use report::schema::{LogRecord, ProtocolRecord, RtRecord, RxRecord, Summary, Sum
 use vehicle_loop::vehicle::Vehicle;
 
 use crate::error::AppError;
-use crate::run::RunPlan;
+use crate::plan::RunPlan;
 
 pub(crate) fn write_file(path: &Path, text: &str) -> Result<(), AppError> {
     std::fs::write(path, text).map_err(|e| AppError::Output(format!("cannot write {}: {e}", path.display())))

@@ -1,6 +1,8 @@
 //! What the actuators move, behind one interface: the engine on a rigid test stand
 //! ([`TestStand`]), or the engine on the vehicle multibody model ([`Vehicle`], clamped or
 //! flying). Both carry one [`ActuatorMount`]; the accessors of the actuators are the mount's.
+//! The trait is implemented here, over what each model offers the crate, so that the
+//! models import nothing of this module (the arrows run from here down).
 
 use ema_models::{Ema, EmaInput, EmaOutputs, ParamError};
 use nalgebra::Vector2;
@@ -16,9 +18,6 @@ use crate::vehicle::Vehicle;
 pub trait Mechanics: std::fmt::Debug + Send {
     /// The actuator mount.
     fn mount(&self) -> &ActuatorMount;
-
-    /// The actuator mount, to reach an actuator ([`Mechanics::ema_mut`]).
-    fn mount_mut(&mut self) -> &mut ActuatorMount;
 
     /// One physics substep of `dt`, each actuator driven by its input (the bench builds
     /// them: the one owner of an actuator's commands).
@@ -57,10 +56,38 @@ pub trait Mechanics: std::fmt::Debug + Send {
     fn emas(&self) -> &[Ema; 2] {
         self.mount().emas()
     }
+}
 
-    /// Actuator `k`, to switch its torque or inject its faults.
-    fn ema_mut(&mut self, k: usize) -> &mut Ema {
-        self.mount_mut().ema_mut(k)
+impl Mechanics for TestStand {
+    fn mount(&self) -> &ActuatorMount {
+        self.actuator_mount_ref()
+    }
+
+    fn step(&mut self, inputs: &[EmaInput; 2], dt: f64) {
+        self.advance(inputs, dt);
+    }
+
+    fn angles_rad(&self) -> Vector2<f64> {
+        self.deflection_rad()
+    }
+}
+
+impl Mechanics for Vehicle {
+    fn mount(&self) -> &ActuatorMount {
+        self.actuator_mount_ref()
+    }
+
+    /// The multibody with its actuators; then the tanks drain.
+    fn step(&mut self, inputs: &[EmaInput; 2], dt: f64) {
+        self.advance(inputs, dt);
+    }
+
+    fn angles_rad(&self) -> Vector2<f64> {
+        self.deflection_rad()
+    }
+
+    fn vehicle(&self) -> Option<&Vehicle> {
+        Some(self)
     }
 }
 

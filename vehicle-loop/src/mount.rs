@@ -120,11 +120,6 @@ impl ActuatorMount {
         &self.emas
     }
 
-    /// Actuator `k`, to switch its torque or inject its faults.
-    pub fn ema_mut(&mut self, k: usize) -> &mut Ema {
-        &mut self.emas[k]
-    }
-
     /// Largest physics step that resolves the mount's stiffest mode (the gimbal hard stops,
     /// or an actuator's fastest rate at its load mass), s, with the name of what sets it.
     /// Semi-implicit Euler is stable up to ω·dt = 2; we ask ω·dt ≤ 0.2, where its frequency

@@ -20,7 +20,6 @@ use ema_models::{EmaInput, LoadPort};
 use nalgebra::{Vector2, Vector3};
 
 use crate::gimbal::{angular_jacobian, rotation, Pose};
-use crate::mechanics::Mechanics;
 use crate::mount::{self, ActuatorMount, Multibody};
 use crate::params::{ActuatorParams, StandParams};
 
@@ -122,21 +121,19 @@ impl Multibody for TestStand {
     }
 }
 
-impl Mechanics for TestStand {
-    fn mount(&self) -> &ActuatorMount {
+impl TestStand {
+    /// The actuator mount.
+    pub(crate) fn actuator_mount_ref(&self) -> &ActuatorMount {
         &self.mount
     }
 
-    fn mount_mut(&mut self) -> &mut ActuatorMount {
-        &mut self.mount
-    }
-
-    fn step(&mut self, inputs: &[EmaInput; 2], dt: f64) {
+    /// One substep: the actuators and the nozzle (see [`crate::mechanics::Mechanics::step`]).
+    pub(crate) fn advance(&mut self, inputs: &[EmaInput; 2], dt: f64) {
         mount::step(self, inputs, dt);
     }
 
     /// Deflection `[pitch, yaw]`, rad.
-    fn angles_rad(&self) -> Vector2<f64> {
+    pub(crate) fn deflection_rad(&self) -> Vector2<f64> {
         self.q
     }
 }
@@ -144,6 +141,7 @@ impl Mechanics for TestStand {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mechanics::Mechanics;
 
     fn default_stand() -> TestStand {
         let c = crate::shipped::load("callisto.toml");
@@ -211,6 +209,7 @@ mod tests {
 mod hard_stop_tests {
     use super::*;
     use crate::gimbal::hard_stop_torque;
+    use crate::mechanics::Mechanics;
     use crate::params::HardStopParams;
 
     fn stop(damping: f64) -> HardStopParams {

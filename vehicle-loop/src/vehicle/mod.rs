@@ -49,14 +49,15 @@
 //! The equations and their solve are in `dynamics.rs`, the tanks' depletion and the
 //! parameters held over a substep in `tanks.rs`.
 
-use ema_models::EmaInput;
+use ema_models::{EmaInput, ParamError};
 use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
 
 use crate::aero::{Aero, AeroLoad};
 use crate::gimbal::Pose;
-use crate::mechanics::Mechanics;
 use crate::mount::{self, ActuatorMount};
-use crate::params::{ActuatorParams, StandParams, SuppressionParams, VehicleMode, VehicleParams};
+use crate::params::{
+    non_negative, positive, ActuatorParams, StandParams, SuppressionParams, VehicleMode, VehicleParams,
+};
 use crate::slosh::SloshTable;
 
 use dynamics::{Child, Derivative, State, Substep};
@@ -359,30 +360,100 @@ impl Vehicle {
     }
 }
 
-impl Mechanics for Vehicle {
-    fn mount(&self) -> &ActuatorMount {
+impl Vehicle {
+    /// The actuator mount.
+    pub(crate) fn actuator_mount_ref(&self) -> &ActuatorMount {
         &self.mount
     }
 
-    fn mount_mut(&mut self) -> &mut ActuatorMount {
-        &mut self.mount
-    }
-
-    /// Advance by `dt`, each actuator driven by its input; then the tanks drain and the
-    /// next substep's parameters follow.
-    fn step(&mut self, inputs: &[EmaInput; 2], dt: f64) {
+    /// One substep: the multibody with its actuators, then the tanks drain and the next
+    /// substep's parameters follow (see [`crate::mechanics::Mechanics::step`]).
+    pub(crate) fn advance(&mut self, inputs: &[EmaInput; 2], dt: f64) {
         mount::step(self, inputs, dt);
         self.drain(dt);
         self.update_substep();
     }
 
     /// Gimbal deflection `[pitch, yaw]`, rad.
-    fn angles_rad(&self) -> Vector2<f64> {
+    pub(crate) fn deflection_rad(&self) -> Vector2<f64> {
         self.state.joint[0]
     }
+}
 
-    fn vehicle(&self) -> Option<&Vehicle> {
-        Some(self)
+// The vehicle's parameters are checked here, where their tables are built: the parameter
+// records stay below every model (`params` imports none).
+impl VehicleParams {
+    /// Range and consistency checks.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        positive("vehicle.dry.mass_kg", self.dry.mass_kg)?;
+        for (i, v) in self.dry.inertia_kg_m2.iter().enumerate() {
+            positive(&format!("vehicle.dry.inertia_kg_m2[{i}]"), *v)?;
+        }
+        let finite3 = |key: &str, v: &[f64; 3]| {
+            if v.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err(ParamError::new(key, "must be finite"))
+            }
+        };
+        finite3("vehicle.dry.com_m", &self.dry.com_m)?;
+        finite3("vehicle.imu_position_m", &self.imu_position_m)?;
+        finite3("vehicle.initial_attitude_deg", &self.initial_attitude_deg)?;
+        finite3("vehicle.initial_rate_deg_s", &self.initial_rate_deg_s)?;
+        finite3("vehicle.initial_position_m", &self.initial_position_m)?;
+        finite3("vehicle.initial_velocity_m_s", &self.initial_velocity_m_s)?;
+        non_negative("vehicle.gravity_m_s2", self.gravity_m_s2)?;
+        let p = &self.propulsion;
+        non_negative("vehicle.propulsion.isp_s", p.isp_s)?;
+        non_negative("vehicle.propulsion.nozzle_exit_m", p.nozzle_exit_m)?;
+        if p.thrust_n.is_empty() {
+            return Err(ParamError::new("vehicle.propulsion.thrust_n", "needs at least one [t_s, thrust_n] point"));
+        }
+        for (i, point) in p.thrust_n.iter().enumerate() {
+            if !(point[0].is_finite() && point[1].is_finite() && point[1] >= 0.0) {
+                return Err(ParamError::new(
+                    format!("vehicle.propulsion.thrust_n[{i}]"),
+                    "must be [t_s, thrust_n] with finite t and thrust >= 0",
+                ));
+            }
+            if i > 0 && point[0] <= p.thrust_n[i - 1][0] {
+                return Err(ParamError::new(
+                    format!("vehicle.propulsion.thrust_n[{i}]"),
+                    "times must increase strictly",
+                ));
+            }
+        }
+        if self.tank.len() > MAX_TANKS {
+            return Err(ParamError::new(
+                "vehicle.tank",
+                format!("at most {} tanks, found {}", MAX_TANKS, self.tank.len()),
+            ));
+        }
+        if p.tank_flow_share.len() != self.tank.len() {
+            return Err(ParamError::new(
+                "vehicle.propulsion.tank_flow_share",
+                format!("needs one share per tank ({} tanks, {} shares)", self.tank.len(), p.tank_flow_share.len()),
+            ));
+        }
+        for (i, share) in p.tank_flow_share.iter().enumerate() {
+            if !(share.is_finite() && (0.0..=1.0).contains(share)) {
+                return Err(ParamError::new(format!("vehicle.propulsion.tank_flow_share[{i}]"), "must be in 0..=1"));
+            }
+        }
+        let total: f64 = p.tank_flow_share.iter().sum();
+        if !self.tank.is_empty() && (total - 1.0).abs() > 1e-9 {
+            return Err(ParamError::new("vehicle.propulsion.tank_flow_share", format!("must sum to 1, got {total}")));
+        }
+        for t in &self.tank {
+            SloshTable::from_params(t)?;
+        }
+        if let Some(a) = &self.aero {
+            Aero::new(a)?;
+        }
+        let s = &self.slosh_suppression;
+        non_negative("vehicle.slosh_suppression.acceleration_threshold_m_s2", s.acceleration_threshold_m_s2)?;
+        positive("vehicle.slosh_suppression.settle_time_s", s.settle_time_s)?;
+        Ok(())
     }
 }
 
