@@ -5,7 +5,7 @@ The default config plus a scenario of four faults; the peer holds a 1 deg pitch 
 
 0. `sensor_bias` of 1 mm on EMA1's stroke transducer from 0.3 s: the simulated EMA controller
    closes its loop on the biased reading, so the reading (EMA1_STATUS.Stroke on the bus) holds
-   the command while the true stroke (signals.csv stroke1_mm) sits 1 mm short of it;
+   the command while the true stroke (signals.csv ema1.stroke_true_mm) sits 1 mm short of it;
 1. `drop` of EMA2_STATUS from 0.5 to 0.6 s: none of its frames in cycles 500..599;
 2. `corrupt` of EMA1_STATUS from 0.7 to 0.8 s: each of its frames there fails the peer's CRC
    check, and only those;

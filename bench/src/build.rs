@@ -8,7 +8,7 @@ use thiserror::Error;
 use vehicle_loop::mechanics::{new_mechanics, Mechanics};
 
 use crate::config::{BenchConfig, ConfigError};
-use crate::faults::FaultSet;
+use crate::faults::{ActuatorModels, FaultSet};
 use crate::mapping::{MappedProtocol, MappingContext, MappingFile};
 use crate::protocol::{Protocol, ProtocolError, ReferenceProtocol};
 use crate::sensors::ActuatorSensors;
@@ -63,8 +63,8 @@ pub fn build_bench(config: &BenchConfig, inputs: BuildInputs) -> Result<TvcBench
         None
     } else {
         let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
-        let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level(), a.motor.level())).collect();
-        if let Some((i, why)) = FaultSet::check_models(&c.fault, &names, &levels) {
+        let models: Vec<ActuatorModels> = c.actuator.iter().map(|a| ActuatorModels::of(&a.ema_params())).collect();
+        if let Some((i, why)) = FaultSet::check_models(&c.fault, &names, &models) {
             return Err(key_error(ParamError::new(format!("fault[{i}].kind"), why)).into());
         }
         Some(FaultSet::new(&c.fault, &names, inputs.database, c.loop_.period_s).map_err(key_error)?)

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use ema_models::sensor::SensorParams;
 use ema_models::{ControllerParams, EmaParams, MotorParams, ParamError, PdeParams, TransmissionParams};
-use hil_core::OverrunPolicy;
+use hil_core::{ClockKind, OverrunPolicy};
 use serde::Deserialize;
 use thiserror::Error;
 use vehicle_loop::params::{non_negative, positive, ActuatorParams, StandParams, VehicleParams};
@@ -38,37 +38,6 @@ pub enum ConfigError {
         /// Why.
         reason: String,
     },
-}
-
-/// Which clock paces the loop.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
-pub enum ClockKind {
-    /// Absolute deadlines on the monotonic clock.
-    Realtime,
-    /// One period per SYNC frame.
-    Stepped,
-}
-
-impl ClockKind {
-    /// Every clock, by the name the configuration and the command line use.
-    pub const NAMES: [(&'static str, ClockKind); 2] =
-        [("realtime", ClockKind::Realtime), ("stepped", ClockKind::Stepped)];
-
-    /// The clock's name.
-    pub fn name(self) -> &'static str {
-        match self {
-            ClockKind::Realtime => "realtime",
-            ClockKind::Stepped => "stepped",
-        }
-    }
-}
-
-impl std::str::FromStr for ClockKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Self::NAMES.iter().find(|(name, _)| *name == s).map(|(_, c)| *c).ok_or_else(|| format!("unknown clock `{s}`"))
-    }
 }
 
 /// `[loop]`: timing of the fixed-step loop.
@@ -446,7 +415,7 @@ impl BenchConfig {
                 return Err(ParamError::new(format!("{at}.structure_attach_m"), "attach points must be finite"));
             }
             a.ema_params().validate().map_err(|e| e.within(&at))?;
-            if a.cut_point == CutPoint::DriveVoltage && a.motor.level() < 2 {
+            if a.cut_point == CutPoint::DriveVoltage && !a.motor.has_windings() {
                 return Err(ParamError::new(
                     format!("{at}.cut_point"),
                     "drive_voltage needs a motor with windings (motor.level 2 or 3)",

@@ -187,6 +187,25 @@ impl SensorFault {
     }
 }
 
+/// What an actuator's models are, as far as a fault needs them to be.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ActuatorModels {
+    /// The screw is compliant (transmission levels 2–6): it has a play to grow.
+    pub compliant_screw: bool,
+    /// The motor has phase windings (levels 2–3): they can be shorted or open a phase.
+    pub windings: bool,
+}
+
+impl ActuatorModels {
+    /// The models of `params`.
+    pub fn of(params: &ema_models::EmaParams) -> Self {
+        ActuatorModels {
+            compliant_screw: params.transmission.compliant_screw().is_some(),
+            windings: params.motor.has_windings(),
+        }
+    }
+}
+
 /// The scenario's faults while a run goes.
 #[derive(Debug)]
 pub struct FaultSet {
@@ -474,23 +493,23 @@ impl FaultSet {
     }
 
     /// Faults a configured actuator cannot have: `(fault index, why)` for the first, given
-    /// each actuator's `(transmission level, motor level)`.
+    /// what each actuator's models are.
     pub fn check_models(
         configs: &[FaultConfig],
         actuator_names: &[String],
-        levels: &[(u8, u8)],
+        models: &[ActuatorModels],
     ) -> Option<(usize, String)> {
         configs.iter().enumerate().find_map(|(i, c)| {
             let k = actuator_names.iter().position(|n| Some(n.as_str()) == c.target.as_deref())?;
-            let (transmission, motor) = levels[k];
+            let m = models[k];
             match c.kind {
-                FaultKind::BacklashGrowth if transmission < 2 => {
+                FaultKind::BacklashGrowth if !m.compliant_screw => {
                     Some((i, "backlash_growth needs a compliant screw (transmission.level 2..6)".to_string()))
                 }
-                FaultKind::WindingShort if motor < 2 => {
+                FaultKind::WindingShort if !m.windings => {
                     Some((i, "winding_short needs a motor with windings (motor.level 2 or 3)".to_string()))
                 }
-                FaultKind::OpenPhase if motor < 2 => Some((
+                FaultKind::OpenPhase if !m.windings => Some((
                     i,
                     "open_phase needs a motor with phase windings (motor.level 2 or 3); motor.level 1 is a torque source"
                         .to_string(),

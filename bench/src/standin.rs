@@ -11,6 +11,8 @@ use hil_core::clock::{monotonic_ns, sleep_until_ns};
 use hil_core::{Bus, LoopbackBus};
 use serde::Serialize;
 
+use crate::protocol::TvcCommand;
+
 /// What the stand-in saw.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub struct StandinReport {
@@ -25,11 +27,13 @@ pub struct StandinReport {
 }
 
 /// The command at time `t_s`: the last step at or before it.
-pub fn command_at(steps: &[[f64; 3]], t_s: f64) -> (f64, f64) {
-    steps.iter().take_while(|s| s[0] <= t_s).last().map_or((0.0, 0.0), |s| (s[1], s[2]))
+pub fn command_at(steps: &[[f64; 3]], t_s: f64) -> TvcCommand {
+    let step = steps.iter().take_while(|s| s[0] <= t_s).last();
+    step.map_or(TvcCommand::default(), |s| TvcCommand { pitch_deg: s[1], yaw_deg: s[2] })
 }
 
-struct Peer {
+/// The stand-in's end of the loopback bus: the flight computer it plays.
+struct StandinPeer {
     bus: LoopbackBus,
     db: Database,
     cmd: usize,
@@ -40,8 +44,9 @@ struct Peer {
     report: StandinReport,
 }
 
-impl Peer {
-    fn send_command(&mut self, pitch_deg: f64, yaw_deg: f64) {
+impl StandinPeer {
+    fn send_command(&mut self, command: TvcCommand) {
+        let TvcCommand { pitch_deg, yaw_deg } = command;
         let m = &self.db.messages[self.cmd];
         let mut frame = m.new_frame();
         if let (Some(p), Some(y)) = (m.signal("PitchCmd"), m.signal("YawCmd")) {
@@ -101,7 +106,7 @@ pub fn spawn(
         return Err(std::io::Error::other("the DBC lacks TVC_CMD, SYNC or TVC_STATE"));
     };
     let receivers = vec![E2eReceiver::new(1); db.messages.len()];
-    let mut peer = Peer {
+    let mut peer = StandinPeer {
         bus,
         db,
         cmd,
@@ -121,10 +126,9 @@ pub fn spawn(
     })
 }
 
-fn run_stepped(peer: &mut Peer, steps: &[[f64; 3]], period_s: f64, cycles: u64) {
+fn run_stepped(peer: &mut StandinPeer, steps: &[[f64; 3]], period_s: f64, cycles: u64) {
     for k in 0..cycles {
-        let (pitch, yaw) = command_at(steps, k as f64 * period_s);
-        peer.send_command(pitch, yaw);
+        peer.send_command(command_at(steps, k as f64 * period_s));
         peer.send_sync(k);
         let give_up = Instant::now() + Duration::from_secs(5);
         loop {
@@ -139,15 +143,14 @@ fn run_stepped(peer: &mut Peer, steps: &[[f64; 3]], period_s: f64, cycles: u64) 
     }
 }
 
-fn run_realtime(peer: &mut Peer, steps: &[[f64; 3]], period_s: f64) {
+fn run_realtime(peer: &mut StandinPeer, steps: &[[f64; 3]], period_s: f64) {
     let _ = hil_core::clock::minimise_timer_slack();
     let period_ns = (period_s * 1e9) as i64;
     let start = monotonic_ns();
     let mut k = 0i64;
     while !peer.bus.peer_gone() {
         let t_s = (k * period_ns) as f64 * 1e-9;
-        let (pitch, yaw) = command_at(steps, t_s);
-        peer.send_command(pitch, yaw);
+        peer.send_command(command_at(steps, t_s));
         peer.drain();
         k += 1;
         sleep_until_ns(start + k * period_ns);
@@ -161,9 +164,10 @@ mod tests {
     #[test]
     fn profile_holds_each_step_until_the_next() {
         let steps = [[0.0, 0.0, 0.0], [0.3, 1.0, 0.0], [1.0, 1.0, -1.0]];
-        assert_eq!(command_at(&steps, 0.29), (0.0, 0.0));
-        assert_eq!(command_at(&steps, 0.3), (1.0, 0.0));
-        assert_eq!(command_at(&steps, 5.0), (1.0, -1.0));
-        assert_eq!(command_at(&[], 1.0), (0.0, 0.0));
+        let cmd = |pitch_deg, yaw_deg| TvcCommand { pitch_deg, yaw_deg };
+        assert_eq!(command_at(&steps, 0.29), cmd(0.0, 0.0));
+        assert_eq!(command_at(&steps, 0.3), cmd(1.0, 0.0));
+        assert_eq!(command_at(&steps, 5.0), cmd(1.0, -1.0));
+        assert_eq!(command_at(&[], 1.0), cmd(0.0, 0.0));
     }
 }

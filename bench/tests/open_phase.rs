@@ -6,7 +6,7 @@
 mod common;
 
 use bench::config::{BenchConfig, DEFAULT_CONFIG_TOML};
-use bench::faults::{FaultConfig, FaultKind, FaultSet};
+use bench::faults::{ActuatorModels, FaultConfig, FaultKind, FaultSet};
 use bench::protocol::TvcCommand;
 use bench::system::TvcBench;
 use can_protocol::{Database, TVC_BENCH_DBC};
@@ -49,8 +49,8 @@ fn level_2_config() -> BenchConfig {
 
 fn bench_with(c: &BenchConfig, faults: &[FaultConfig]) -> TvcBench {
     let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
-    let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level(), a.motor.level())).collect();
-    assert_eq!(FaultSet::check_models(faults, &names, &levels), None);
+    let models: Vec<ActuatorModels> = c.actuator.iter().map(|a| ActuatorModels::of(&a.ema_params())).collect();
+    assert_eq!(FaultSet::check_models(faults, &names, &models), None);
     let c = BenchConfig { fault: faults.to_vec(), ..c.clone() };
     common::build(&c)
 }
@@ -93,8 +93,8 @@ fn a_scheduled_open_phase_zeroes_that_phase_current_while_it_acts() {
 fn an_open_phase_on_a_torque_source_motor_is_refused_at_start() {
     let c = BenchConfig::embedded().unwrap();
     let names: Vec<String> = c.actuator.iter().map(|a| a.name.clone()).collect();
-    let levels: Vec<(u8, u8)> = c.actuator.iter().map(|a| (a.transmission.level(), a.motor.level())).collect();
-    let (i, why) = FaultSet::check_models(&[open_phase("EMA1", Some(Phase::B), Some(0.1), None)], &names, &levels)
+    let models: Vec<ActuatorModels> = c.actuator.iter().map(|a| ActuatorModels::of(&a.ema_params())).collect();
+    let (i, why) = FaultSet::check_models(&[open_phase("EMA1", Some(Phase::B), Some(0.1), None)], &names, &models)
         .expect("refused");
     assert_eq!(i, 0);
     assert!(why.contains("open_phase") && why.contains("motor.level 2 or 3"), "{why}");

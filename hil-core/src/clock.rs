@@ -16,6 +16,47 @@ pub enum ClockMode {
     },
 }
 
+/// Which clock paces the loop: what a configuration or a command line chooses; with its
+/// settings it becomes the [`ClockMode`] the runner paces by.
+#[derive(Clone, Copy, Debug, serde::Deserialize, serde::Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockKind {
+    /// Absolute deadlines on the monotonic clock.
+    Realtime,
+    /// One period per SYNC frame.
+    Stepped,
+}
+
+impl ClockKind {
+    /// Every clock, by the name the configuration and the command line use.
+    pub const NAMES: [(&'static str, ClockKind); 2] =
+        [("realtime", ClockKind::Realtime), ("stepped", ClockKind::Stepped)];
+
+    /// The pacing this clock gives: the stepped clock ends a run after `sync_timeout`
+    /// without a SYNC.
+    pub fn mode(self, sync_timeout: Duration) -> ClockMode {
+        match self {
+            ClockKind::Realtime => ClockMode::Realtime,
+            ClockKind::Stepped => ClockMode::Stepped { sync_timeout },
+        }
+    }
+
+    /// The clock's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ClockKind::Realtime => "realtime",
+            ClockKind::Stepped => "stepped",
+        }
+    }
+}
+
+impl std::str::FromStr for ClockKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::NAMES.iter().find(|(name, _)| *name == s).map(|(_, c)| *c).ok_or_else(|| format!("unknown clock `{s}`"))
+    }
+}
+
 /// Nanoseconds of the given clock (CLOCK_MONOTONIC, CLOCK_REALTIME...).
 pub fn clock_ns(clock: libc::clockid_t) -> i64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };

@@ -20,7 +20,7 @@ pub mod runner;
 pub mod timing;
 
 pub use bus::{Bus, BusError, LoopbackBus, RxFrame, SocketCanBus, TxQueue};
-pub use clock::ClockMode;
+pub use clock::{ClockKind, ClockMode};
 pub use loop_thread::{run_on_loop_thread, LoopThreadError};
 pub use runner::{
     BenchSystem, FrameKind, LoopStatus, OverrunCause, OverrunPolicy, RunLimits, RunReport, Runner, RunnerOptions,

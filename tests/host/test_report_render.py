@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-# The report's colours (vehicle-loop/src/report.rs): first series, second series, cyclictest.
+# The report's colours (report/src/plot.rs): first series, second series, cyclictest.
 BLUE = (31, 119, 180)
 RED = (214, 39, 40)
 ORANGE = (255, 127, 14)

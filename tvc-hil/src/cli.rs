@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
-use bench::config::ClockKind;
 use clap::{Args, Parser, Subcommand};
+use hil_core::ClockKind;
 use hil_core::OverrunPolicy;
 
 /// Hardware-in-the-loop bench simulator for the electro-mechanical actuators of a

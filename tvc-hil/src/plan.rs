@@ -3,9 +3,10 @@
 
 use std::time::Duration;
 
-use bench::config::{BenchConfig, ClockKind, ConfigError};
+use bench::config::{BenchConfig, ConfigError};
 use can_protocol::{Database, TVC_BENCH_DBC};
 use hil_core::rt::RtRequest;
+use hil_core::ClockKind;
 use hil_core::OverrunPolicy;
 
 use crate::cli::RunArgs;

@@ -9,11 +9,11 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use bench::build::{build_bench, BuildInputs};
-use bench::config::ClockKind;
 use bench::standin;
 use bench::system::TvcBench;
 use hil_core::log::{LogLayout, LogWriter};
 use hil_core::rt::{RtRequest, RtStatus};
+use hil_core::ClockKind;
 use hil_core::{Bus, ClockMode, LoopbackBus, RunLimits, RunReport, Runner, RunnerOptions, SocketCanBus, StopReason};
 
 use crate::cli::RunArgs;
@@ -48,10 +48,7 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
     };
     let mut bench = build_bench(&plan.config, inputs)?;
     let period_s = plan.config.loop_.period_s;
-    let clock = match plan.clock {
-        ClockKind::Realtime => ClockMode::Realtime,
-        ClockKind::Stepped => ClockMode::Stepped { sync_timeout: plan.sync_timeout },
-    };
+    let clock = plan.clock.mode(plan.sync_timeout);
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).map_err(|e| AppError::Output(format!("--out {}: {e}", dir.display())))?;
         write_file(&dir.join("config.toml"), &plan.config_text)?;

@@ -2,11 +2,11 @@
 
 use std::path::Path;
 
-use bench::config::ClockKind;
 use bench::protocol::RxCounters;
 use bench::standin::StandinReport;
 use bench::system::Tracking;
 use hil_core::rt::RtStatus;
+use hil_core::ClockKind;
 use hil_core::RunReport;
 use report::schema::{LogRecord, ProtocolRecord, RtRecord, RxRecord, Summary, SummaryTiming, TxRecord, VehicleRecord};
 use vehicle_loop::vehicle::Vehicle;

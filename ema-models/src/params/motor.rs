@@ -203,6 +203,12 @@ impl MotorParams {
         }
     }
 
+    /// The motor has phase windings (levels 2–3, a dq machine), not a torque source (level 1):
+    /// what takes voltages, carries currents and can be shorted or open a phase.
+    pub fn has_windings(&self) -> bool {
+        self.machine().is_some()
+    }
+
     /// Pole pairs of a machine with windings (levels 2–3).
     pub fn pole_pairs(&self) -> Option<u32> {
         self.machine().map(|m| m.pole_pairs)
