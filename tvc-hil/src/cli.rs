@@ -6,10 +6,20 @@ use clap::{Args, Parser, Subcommand};
 use hil_core::ClockKind;
 use hil_core::OverrunPolicy;
 
+/// The version `--version` prints: the crate's, and the git revision built from.
+pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (git ", env!("TVC_HIL_GIT_REVISION"), ")");
+
+/// What every command's exit status means (in `--help` and the man page).
+pub const EXIT_CODES: &str = "Exit codes:
+  0  success
+  2  a bad configuration, command line, DBC, mapping or bus (the message names it)
+  3  `run` stopped early: a stepped run without SYNC for the sync timeout before its
+     duration, or the overrun policy halted a realtime run";
+
 /// Hardware-in-the-loop bench simulator for the electro-mechanical actuators of a
 /// rocket engine's thrust vector control, over SocketCAN.
 #[derive(Debug, Parser)]
-#[command(name = "tvc-hil", version, about, long_about = None)]
+#[command(name = "tvc-hil", version = VERSION, about, long_about = None, after_help = EXIT_CODES)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -27,6 +37,16 @@ pub enum Command {
     Latency(LatencyArgs),
     /// Write report.html (self-contained, plots inline) and report.json for a run directory.
     Report(ReportArgs),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell) on stdout, e.g.
+    /// `tvc-hil completions bash > /etc/bash_completion.d/tvc-hil`.
+    Completions {
+        /// The shell.
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+    /// Print the man page (roff) on stdout, made from the same definition as `--help`, e.g.
+    /// `tvc-hil man > tvc-hil.1; man ./tvc-hil.1`.
+    Man,
 }
 
 /// Options of `tvc-hil report`.

@@ -3,7 +3,7 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::{CommandFactory, Parser};
 
 mod cli;
 mod cyclictest;
@@ -35,6 +35,16 @@ fn dispatch(cli: Cli) -> Result<ExitCode, AppError> {
         Command::Report(args) => {
             let out = summary::write_report(&args.run_dir)?;
             println!("report: {} and {}", out.html.display(), out.json.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Completions { shell } => {
+            clap_complete::generate(shell, &mut Cli::command(), "tvc-hil", &mut std::io::stdout());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Man => {
+            clap_mangen::Man::new(Cli::command())
+                .render(&mut std::io::stdout())
+                .map_err(|e| AppError::Output(format!("writing the man page: {e}")))?;
             Ok(ExitCode::SUCCESS)
         }
     }

@@ -469,3 +469,47 @@ fn an_open_phase_on_a_torque_source_motor_is_refused_at_start() {
     assert!(err.contains("fault[0].kind") && err.contains("open_phase needs a motor with phase windings"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `--version` names the git revision the binary was built from (as `git rev-parse` sees
+/// this checkout; "unknown" outside one), and `--help` lists the exit codes.
+#[test]
+fn the_version_names_the_git_revision_and_the_help_the_exit_codes() {
+    let (code, out, _) = run(&["--version"]);
+    assert_eq!(code, 0);
+    let head = Command::new("git").args(["rev-parse", "--short=12", "HEAD"]).output().ok();
+    let expected = head
+        .filter(|o| o.status.success())
+        .map_or("unknown".to_string(), |o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    assert_eq!(out.trim(), format!("tvc-hil {} (git {expected})", env!("CARGO_PKG_VERSION")));
+    let (code, help, _) = run(&["--help"]);
+    assert_eq!(code, 0);
+    assert!(help.contains("Exit codes:") && help.contains("  2  ") && help.contains("  3  "), "{help}");
+}
+
+/// Completion scripts for the shells clap_complete knows name every subcommand; an unknown
+/// shell is a usage error (exit 2) that lists the known ones.
+#[test]
+fn completions_cover_every_subcommand_and_a_wrong_shell_is_refused() {
+    for shell in ["bash", "zsh", "fish"] {
+        let (code, script, err) = run(&["completions", shell]);
+        assert_eq!(code, 0, "{shell}: {err}");
+        // Option names without their dashes: fish writes `-l compare-cyclictest`.
+        for word in ["run", "latency", "report", "completions", "compare-cyclictest", "busy-wait-us"] {
+            assert!(script.contains(word), "{shell} completion lacks {word}");
+        }
+    }
+    let (code, _, err) = run(&["completions", "tcsh"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("bash") && err.contains("zsh"), "{err}");
+}
+
+/// The man page is roff made from the same definition as `--help`: its options and exit codes.
+#[test]
+fn the_man_page_is_made_from_the_command_definition() {
+    let (code, page, err) = run(&["man"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(page.contains(".TH tvc-hil 1"), "{page}");
+    for text in ["run", "latency", "completions", "Exit codes:"] {
+        assert!(page.contains(text), "the man page lacks {text}");
+    }
+}

@@ -1,0 +1,22 @@
+//! The git revision the binary is built from, for `tvc-hil --version` ("unknown" outside a
+//! git checkout, e.g. from a source archive).
+use std::process::Command;
+
+fn main() {
+    let git = |args: &[&str]| {
+        Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    let revision = git(&["rev-parse", "--short=12", "HEAD"]).unwrap_or_else(|| "unknown".to_string());
+    println!("cargo:rustc-env=TVC_HIL_GIT_REVISION={revision}");
+    // A new commit or checkout changes HEAD or the ref it names.
+    if let Some(git_dir) = git(&["rev-parse", "--git-dir"]) {
+        println!("cargo:rerun-if-changed={git_dir}/HEAD");
+        println!("cargo:rerun-if-changed={git_dir}/refs");
+        println!("cargo:rerun-if-changed={git_dir}/packed-refs");
+    }
+}
