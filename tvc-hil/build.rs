@@ -14,9 +14,12 @@ fn main() {
     let revision = git(&["rev-parse", "--short=12", "HEAD"]).unwrap_or_else(|| "unknown".to_string());
     println!("cargo:rustc-env=TVC_HIL_GIT_REVISION={revision}");
     // A new commit or checkout changes HEAD or the ref it names.
+    // (Only paths that exist: a missing one would make Cargo rerun this on every build.)
     if let Some(git_dir) = git(&["rev-parse", "--git-dir"]) {
-        println!("cargo:rerun-if-changed={git_dir}/HEAD");
-        println!("cargo:rerun-if-changed={git_dir}/refs");
-        println!("cargo:rerun-if-changed={git_dir}/packed-refs");
+        for path in ["HEAD", "refs", "packed-refs"].map(|p| format!("{git_dir}/{p}")) {
+            if std::path::Path::new(&path).exists() {
+                println!("cargo:rerun-if-changed={path}");
+            }
+        }
     }
 }
