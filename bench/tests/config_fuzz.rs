@@ -7,7 +7,10 @@
 //! the configuration accepts and the models cannot take — 1e300 for `stand.gravity_m_s2`,
 //! a controller's `natural_frequency_rad_s` or `third_pole_ratio`, a screw's `lead_m`, a
 //! stand-in step — which end in NaN and a panic in `f64::clamp` (the hard stop). Run it with
-//! `cargo test -p bench --test config_fuzz -- --ignored` while adding the upper bounds.
+//! `cargo test -p bench --test config_fuzz -- --ignored` while adding the upper bounds;
+//! `survey` (also ignored) tries every numeric key with every awkward value and lists all the
+//! keys that still need one (44 on 2026-12-17, every one a panic from a NaN, none a
+//! non-finite value accepted: NaN and infinities are refused at load already).
 
 mod common;
 
@@ -64,6 +67,66 @@ fn awkward() -> impl Strategy<Value = toml::Value> {
         Just(toml::Value::Integer(i64::MAX)),
         (-1e6f64..1e6).prop_map(toml::Value::Float),
     ]
+}
+
+/// Every numeric key × every awkward value, once: the keys the models cannot take.
+#[test]
+#[ignore = "a survey for issue 13: lists every key that needs a bound"]
+fn survey() {
+    let values = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -1.0, 1e300, 1e-300, -1e6, 1e6];
+    let mut bad = std::collections::BTreeSet::new();
+    for name in CONFIGS {
+        let text = shipped(name);
+        let doc: toml::Value = toml::from_str(&text).unwrap();
+        let mut paths = Vec::new();
+        numeric_paths(&doc, &mut Vec::new(), &mut paths);
+        for path in &paths {
+            for v in values {
+                let mut d = doc.clone();
+                let was_int = leaf(&mut d, path).is_integer();
+                *leaf(&mut d, path) = if was_int && v.is_finite() && v.abs() < 1e18 {
+                    toml::Value::Integer(v as i64)
+                } else {
+                    toml::Value::Float(v)
+                };
+                let edited = toml::to_string(&d).unwrap();
+                let r = std::panic::catch_unwind(|| {
+                    let Ok(c) = BenchConfig::from_toml(&edited, "fuzz.toml") else { return true };
+                    if !v.is_finite() {
+                        return false;
+                    }
+                    let db = common::reference_db();
+                    let inputs = bench::build::BuildInputs {
+                        config_name: "f",
+                        database: &db,
+                        dbc_name: "d",
+                        send_loop_status: false,
+                    };
+                    let Ok(mut b) = bench::build::build_bench(&c, inputs) else { return true };
+                    let mut tx = TxQueue::with_capacity(64);
+                    let mut out = vec![0.0; b.signal_names().len()];
+                    for cycle in 0..3 {
+                        b.update(cycle);
+                        tx.clear();
+                        b.write(cycle, &LoopStatus::default(), &mut tx);
+                    }
+                    b.signals(&mut out);
+                    out.iter().all(|x| x.is_finite())
+                });
+                if !matches!(r, Ok(true)) {
+                    bad.insert(format!(
+                        "{name}: {} = {v} ({})",
+                        path.join("."),
+                        if r.is_err() { "panic" } else { "non-finite" }
+                    ));
+                }
+            }
+        }
+    }
+    for b in &bad {
+        println!("{b}");
+    }
+    assert!(bad.is_empty(), "{} bad", bad.len());
 }
 
 proptest! {
