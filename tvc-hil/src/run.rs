@@ -237,8 +237,6 @@ pub(crate) struct Execution {
     pub(crate) rt: RtStatus,
 }
 
-/// Run the loop on its own thread (real-time setup applies to it alone) while this thread
-/// shows progress; the log producer is dropped at the end so the writer can finish.
 /// Take and drop every frame sent to `bus` until `done`.
 pub(crate) fn drain(mut bus: LoopbackBus, done: &AtomicBool) {
     while !done.load(Ordering::Relaxed) {
@@ -247,6 +245,8 @@ pub(crate) fn drain(mut bus: LoopbackBus, done: &AtomicBool) {
     }
 }
 
+/// Run the loop on its own thread (real-time setup applies to it alone) while this thread
+/// shows progress; the log producer is dropped at the end so the writer can finish.
 pub(crate) fn execute<B: Bus + Send>(
     bus: B,
     clock: ClockMode,
