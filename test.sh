@@ -5,6 +5,7 @@
 #                          (directly where the kernel has vcan, else in a virtme-ng VM)
 #   ./test.sh --host-only  only the Rust build and tests (no packages, no VM): quick local loop
 # Extra arguments after -- go to pytest (e.g. ./test.sh -- -k step_response).
+# Ends with a one-line summary (counts and time of each stage), also after a failure.
 # Logs of the installs: target/test-logs/. Environment knobs: TVC_PYTHON (interpreter for
 # .venv, default python3), TVC_VCAN_TIMEOUT (seconds for the vcan stage, default 1500).
 set -euo pipefail
@@ -32,6 +33,56 @@ step() { echo "=== [$((SECONDS - t_start)) s] $*"; }
 die() {
     echo "test.sh: error: $*" >&2
     exit 1
+}
+
+# ------------------------------------------------------------------ summary
+# Per stage: its state (not run / running / ok / FAILED), its duration, its counts. The
+# one-line summary is printed at exit whatever happened (EXIT trap), so also after a die.
+declare -A st_state=([build]="not run" [rust]="not run" [host]="not run" [vcan]="not run")
+declare -A st_t0=() st_secs=() st_counts=()
+stage_begin() {
+    st_state[$1]=running
+    st_t0[$1]=$SECONDS
+}
+stage_end() { # NAME ok|FAILED
+    st_state[$1]=$2
+    st_secs[$1]=$((SECONDS - st_t0[$1]))
+}
+# cargo_counts LOG: "P passed, F failed, I ignored" summed over cargo's `test result:` lines.
+cargo_counts() {
+    grep -E '^test result: ' "$1" 2>/dev/null | awk '
+        { for (i = 1; i <= NF; i++) { v = $(i - 1) + 0
+            if ($i ~ /^passed/) p += v; else if ($i ~ /^failed/) f += v; else if ($i ~ /^ignored/) g += v } n++ }
+        END { if (n) printf "%d passed, %d failed, %d ignored", p, f, g }'
+}
+# junit_counts XML: "P passed, F failed, S skipped" from pytest's first <testsuite> element.
+junit_counts() {
+    [[ -s $1 ]] || return 0
+    local tag n f e k
+    tag=$(grep -o -m1 '<testsuite [^>]*>' "$1") || return 0
+    attr() { sed -n "s/.* $1=\"\([0-9]*\)\".*/\1/p" <<<"$tag"; }
+    n=$(attr tests) f=$(attr failures) e=$(attr errors) k=$(attr skipped)
+    printf '%d passed, %d failed, %d skipped' $((${n:-0} - ${f:-0} - ${e:-0} - ${k:-0})) $((${f:-0} + ${e:-0})) "${k:-0}"
+}
+summary() {
+    local rc=$? name label line="" part
+    [[ ${st_state[rust]} == "not run" ]] || st_counts[rust]=$(cargo_counts "$logs/cargo-test.log")
+    [[ ${st_state[host]} == "not run" ]] || st_counts[host]=$(junit_counts "$logs/pytest-host-junit.xml")
+    [[ ${st_state[vcan]} == "not run" ]] || st_counts[vcan]=$(junit_counts "$logs/pytest-junit.xml")
+    for name in build rust host vcan; do
+        case $name in build) label=build ;; rust) label="Rust tests" ;; host) label="host tests" ;; vcan) label="vcan tests" ;; esac
+        if [[ ${st_state[$name]} == running ]]; then # died inside the stage
+            st_state[$name]=FAILED
+            st_secs[$name]=$((SECONDS - st_t0[$name]))
+        fi
+        part="$label ${st_state[$name]}"
+        if [[ ${st_state[$name]} != "not run" ]]; then
+            [[ $name == build ]] || part+=": ${st_counts[$name]:-no results}"
+            part+=" (${st_secs[$name]} s)"
+        fi
+        line+="${line:+; }$part"
+    done
+    echo "test.sh: summary: $line; total $((SECONDS - t_start)) s, exit $rc"
 }
 
 logs="$repo/target/test-logs"
@@ -108,11 +159,17 @@ ensure_venv() {
 }
 
 # ------------------------------------------------------------------ Rust
-step "cargo build --release --workspace"
-cargo build --release --workspace
+trap summary EXIT
 
-step "cargo test --workspace"
-cargo test --workspace
+step "cargo build --release --workspace"
+stage_begin build
+cargo build --release --workspace
+stage_end build ok
+
+step "cargo test --workspace (log: $logs/cargo-test.log)"
+stage_begin rust
+cargo test --workspace 2>&1 | tee "$logs/cargo-test.log" || die "Rust tests failed"
+stage_end rust ok
 
 if [[ $host_only -eq 1 ]]; then
     step "done (--host-only: vcan tests skipped)"
@@ -148,19 +205,24 @@ done
 # `tvc-hil latency` its cyclictest.
 apt_ensure chromium rt-tests
 step "host tests: pytest tests/host (report in headless Chromium)"
+rm -f "$logs/pytest-host-junit.xml" "$logs/pytest-junit.xml"
+stage_begin host
 TVC_REQUIRE_CHROMIUM=1 TVC_HIL_BIN="$bin" "$repo/.venv/bin/python" -m pytest -p no:cacheprovider -v -rfEs \
     --junitxml="$repo/target/test-logs/pytest-host-junit.xml" tests/host ||
     die "host tests failed"
+stage_end host ok
 
 step "vcan tests ($mode): pytest tests/ with TVC_HIL_BIN=$bin"
+stage_begin vcan
 rc=0
 "${SUDO[@]}" env TVC_HIL_BIN="$bin" vcan-setup/with-vcan.sh "${wv_args[@]}" -- \
     "$repo/.venv/bin/python" -m pytest -p no:cacheprovider -v -rfEs \
     --junitxml="$repo/target/test-logs/pytest-junit.xml" \
     tests/ "${pytest_extra[@]}" || rc=$?
 case $rc in
-    0) step "all tests passed" ;;
+    0) stage_end vcan ok; step "all tests passed" ;;
     5) die "pytest collected no tests (exit 5): that counts as a failure" ;;
-    124) die "the vcan stage timed out" ;;
+    124) die "the vcan stage timed out (see the [with-vcan] messages above)" ;;
+    125) die "the vcan stage could not run its tests: VM or setup failure (exit 125; see the [with-vcan] messages above)" ;;
     *) die "vcan tests failed (exit $rc)" ;;
 esac

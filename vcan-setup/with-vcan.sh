@@ -3,7 +3,12 @@
 #  - native: this kernel has vcan -> vcan-up.sh, then the command runs directly.
 #  - vm: it has not -> the command runs as root inside a virtme-ng VM (Debian's kernel, TCG
 #    emulation) that sees the host's files read-only, except the --rwdir directories.
-# The exit status is the command's (125: setup failed, 124: --timeout expired).
+# The exit status is the command's (125: setup failed or the VM did not start, 124: --timeout
+# expired). In the VM a start failure (vng/QEMU exit before the guest ran its script) is retried
+# once, with the boot console logged; the command itself is never retried. On any failure the
+# tail of vng's/QEMU's output is printed (logs kept in the run directory).
+# Test knobs: TVC_VM_FAIL_FIRST_START=1 (attempt 1 boots a bogus kernel: QEMU fails, exit 255),
+# TVC_VM_CONSOLE=1 (log the guest's boot console on every attempt; slower boot).
 set -euo pipefail
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -34,6 +39,8 @@ usage: $(basename "$0") [-h] [--iface NAME]... [--rwdir DIR]... [--ro-cache DIR]
   --kernel       kernel for the VM (default: newest /boot/vmlinuz-* with vcan modules)
   --memory SIZE  VM memory (default 2G); --cpus N (default: all host CPUs)
   --timeout S    kill the VM/command after S seconds (default 1800; 0 = none)
+  Env (test knobs): TVC_VM_FAIL_FIRST_START=1 makes the first VM start fail (bogus kernel);
+                 TVC_VM_CONSOLE=1 logs the guest's boot console on every attempt.
 EOF
 }
 
@@ -206,6 +213,7 @@ script="$run_dir/guest.sh"
     printf 'guest_tmp=%q\n' "$guest_tmp"
     printf 'keep_dir=%q\n' "$keep_dir"
     printf 'keep_always=%q\n' "$keep_tmp"
+    printf 'status_dir=%q\n' "$run_dir"
     echo 'export PYTHONDONTWRITEBYTECODE=1'
     printf 'export TVC_VCAN_MODE=vm TVC_VCAN_IFACES=%q\n' "${ifaces[*]}"
     printf 'vcan_up=%q\n' "$here/vcan-up.sh"
@@ -217,6 +225,10 @@ script="$run_dir/guest.sh"
     printf 'cmd=('; printf ' %q' "$@"; printf ' )\n'
     cat <<'GUEST'
 set -u
+# First action: tell the host the guest is up and running this script (the run directory is
+# on an --rwdir), and leave the script's exit status there at the end.
+: >"$status_dir/guest-started" 2>/dev/null || echo "[with-vcan] warning: cannot write $status_dir" >&2
+trap 'echo $? >"$status_dir/guest-exit" 2>/dev/null' EXIT
 up=$(cut -d" " -f1 /proc/uptime)
 echo "[with-vcan] guest $(uname -r) up, kernel uptime ${up} s" >&2
 for m in can can_raw vcan; do
@@ -260,38 +272,128 @@ chmod +x "$script"
 
 # --force-9p: Debian 12's virtiofsd (qemu's old C one) is not usable by virtme-ng, which
 # would otherwise wait ~3 s for it before falling back to 9p.
-vng_args=(--disable-kvm --force-9p -r "$kernel" -m "$memory" --cwd "$cwd")
-if [[ -n $cpus ]]; then vng_args+=(--cpus "$cpus"); fi
-for d in "${abs_rwdirs[@]}"; do vng_args+=(--rwdir "$d"); done
-for d in "${abs_rocache[@]}"; do vng_args+=(--rodir "$d"); done
-vng_args+=(--exec "bash $(printf '%q' "$script")")
+vng_base=(--disable-kvm --force-9p -m "$memory" --cwd "$cwd")
+if [[ -n $cpus ]]; then vng_base+=(--cpus "$cpus"); fi
+for d in "${abs_rwdirs[@]}"; do vng_base+=(--rwdir "$d"); done
+# Without --rwdir the run directory (markers, logs) is made writable for the guest by itself.
+[[ ${#abs_rwdirs[@]} -gt 0 ]] || vng_base+=(--rwdir "$run_dir")
+for d in "${abs_rocache[@]}"; do vng_base+=(--rodir "$d"); done
+vng_base+=(--exec "bash $(printf '%q' "$script")")
 
-log "vm: booting $kernel under TCG (${memory} RAM), rw: ${abs_rwdirs[*]:-none}, cached ro: ${abs_rocache[*]:-none}, TMPDIR=${guest_tmp:-tmpfs in guest RAM}"
-# QEMU re-opens /proc/self/fd/{1,2} itself: on a regular file it would start writing at
-# offset 0 over what is already there. Hand it pipes, so any stdout/stderr works (CI logs).
-exec 5> >(cat)
-outpid=$!
-exec 6> >(cat >&2)
-errpid=$!
 vng_stdin=/dev/stdin
 [[ -t 0 ]] || vng_stdin=/dev/null # CI: no usable stdin; give QEMU an empty one
-t0=$(now)
-# (timeout called directly, not through with_timeout: $! must be timeout's own pid.)
-PATH="$(dirname "$vng"):$PATH" timeout --kill-after=30 "$timeout_s" "$vng" "${vng_args[@]}" <"$vng_stdin" >&5 2>&6 &
-vpid=$!
-# timeout(1) runs in a process group of its own: pass our INT/TERM/HUP on to all of it
-# (vng, virtme-run, qemu), or the VM would outlive us.
-# shellcheck disable=SC2064
-trap "kill -TERM -- -$vpid 2>/dev/null || kill -TERM $vpid 2>/dev/null" INT TERM HUP
-rc=0
-wait "$vpid" || rc=$?
-while kill -0 "$vpid" 2>/dev/null; do # wait was interrupted by a signal: wait for the end
-    rc=0
-    wait "$vpid" || rc=$?
+interrupted=0
+# Kernel console lines (shown only with the boot console on): logged, kept off the terminal.
+console_re='^(\[ *[0-9]+\.[0-9]+\] |Probing EDD|Memory KASLR|Poking KASLR|Decompressing Linux|Parsing ELF|Booting the kernel|early console)'
+
+# run_vm ATTEMPT KERNEL CONSOLE(0|1): one boot; sets vm_rc (vng's exit status), vm_out and
+# vm_err (logs of vng's/QEMU's stdout and stderr, which also go to ours as they come).
+run_vm() {
+    local attempt=$1 kern=$2 console=$3 vpid outpid errpid t0
+    local args=("${vng_base[@]}" -r "$kern")
+    # --verbose: the guest's boot console goes to vng's stderr (slows the boot under TCG).
+    [[ $console -eq 0 ]] || args+=(--verbose)
+    vm_out="$run_dir/vm-$attempt.stdout.log"
+    vm_err="$run_dir/vm-$attempt.stderr.log"
+    rm -f -- "$run_dir/guest-started" "$run_dir/guest-exit"
+    : >"$vm_out"
+    : >"$vm_err"
+    log "vm: booting $kern under TCG (${memory} RAM), rw: ${abs_rwdirs[*]:-none}, cached ro: ${abs_rocache[*]:-none}, TMPDIR=${guest_tmp:-tmpfs in guest RAM}$([[ $console -eq 0 ]] || echo ", boot console logged")"
+    # QEMU re-opens /proc/self/fd/{1,2} itself: on a regular file it would start writing at
+    # offset 0 over what is already there. Hand it pipes, so any stdout/stderr works (CI logs);
+    # tee keeps a copy of each for the diagnostics.
+    exec 5> >(tee -a "$vm_out")
+    outpid=$!
+    if [[ $console -eq 0 ]]; then
+        exec 6> >(tee -a "$vm_err" >&2)
+    else
+        exec 6> >(tee -a "$vm_err" | grep --line-buffered -v -E "$console_re" >&2)
+    fi
+    errpid=$!
+    t0=$(now)
+    # (timeout called directly, not through with_timeout: $! must be timeout's own pid.)
+    PATH="$(dirname "$vng"):$PATH" timeout --kill-after=30 "$timeout_s" "$vng" "${args[@]}" <"$vng_stdin" >&5 2>&6 &
+    vpid=$!
+    # timeout(1) runs in a process group of its own: pass our INT/TERM/HUP on to all of it
+    # (vng, virtme-run, qemu), or the VM would outlive us.
+    # shellcheck disable=SC2064
+    trap "interrupted=1; kill -TERM -- -$vpid 2>/dev/null || kill -TERM $vpid 2>/dev/null" INT TERM HUP
+    vm_rc=0
+    wait "$vpid" || vm_rc=$?
+    while kill -0 "$vpid" 2>/dev/null; do # wait was interrupted by a signal: wait for the end
+        vm_rc=0
+        wait "$vpid" || vm_rc=$?
+    done
+    trap - INT TERM HUP
+    exec 5>&- 6>&-
+    wait "$outpid" "$errpid" 2>/dev/null || true
+    log "vm: vng exited $vm_rc, total $(elapsed "$t0" "$(now)") s (boot + command + shutdown)"
+}
+
+# show_tail: the end of what vng/QEMU (and, when logged, the guest's console) printed.
+show_tail() {
+    local f n
+    for f in "$vm_err" "$vm_out"; do
+        [[ -s $f ]] || continue
+        n=$([[ $f == "$vm_err" ]] && echo 40 || echo 15)
+        log "---- last $n lines of $(basename "$f") (vng/QEMU/guest console; full log: $f)"
+        tail -n "$n" -- "$f" | sed 's/^/[with-vcan] | /' >&2
+        log "----"
+    done
+}
+
+attempts=2
+attempt=1
+while :; do
+    kern=$kernel
+    console=${TVC_VM_CONSOLE:-0}
+    [[ $attempt -eq 1 ]] || console=1 # a retry logs the boot console for the diagnosis
+    if [[ $attempt -eq 1 && ${TVC_VM_FAIL_FIRST_START:-0} == 1 ]]; then
+        # Test knob: the first start fails in QEMU itself (a "kernel" that is no kernel).
+        kern="$run_dir/bogus-vmlinuz"
+        echo "not a kernel" >"$kern"
+        log "test knob TVC_VM_FAIL_FIRST_START=1: attempt 1 boots the bogus kernel $kern"
+    fi
+    run_vm "$attempt" "$kern" "$console"
+    started=0
+    [[ -e $run_dir/guest-started ]] && started=1
+    guest_rc=""
+    [[ -s $run_dir/guest-exit ]] && guest_rc=$(<"$run_dir/guest-exit")
+    if [[ $vm_rc -eq 124 || $vm_rc -eq 137 ]]; then
+        if [[ $started -eq 1 ]]; then
+            log "error: timed out after $timeout_s s: the guest command was still running (--timeout)"
+        else
+            log "error: timed out after $timeout_s s: the VM had not started the guest command yet (--timeout)"
+        fi
+        show_tail
+        exit 124
+    fi
+    if [[ -n $guest_rc ]]; then
+        if [[ $guest_rc != "$vm_rc" ]]; then
+            log "warning: vng exited $vm_rc but the guest command exited $guest_rc; using the guest's"
+        fi
+        if [[ $guest_rc -ne 0 ]]; then
+            log "the guest command failed: exit $guest_rc (the VM started and ran it)"
+            show_tail
+        fi
+        exit "$guest_rc"
+    fi
+    if [[ $started -eq 1 ]]; then
+        log "error: the VM stopped while the guest command ran: vng/QEMU exited $vm_rc and the guest left no exit status"
+        show_tail
+        [[ $vm_rc -ne 0 ]] || vm_rc=125
+        exit "$vm_rc"
+    fi
+    log "error: the VM did not start: vng/QEMU exited $vm_rc before the guest ran the command (no $run_dir/guest-started)"
+    show_tail
+    if [[ $interrupted -eq 1 ]]; then
+        log "interrupted: not retrying"
+        exit 125
+    fi
+    if [[ $attempt -ge $attempts ]]; then
+        log "error: the VM failed to start $attempts times; giving up (exit 125)"
+        exit 125
+    fi
+    attempt=$((attempt + 1))
+    log "retrying the VM start once (attempt $attempt of $attempts, boot console logged); the command itself is never retried"
 done
-trap - INT TERM HUP
-exec 5>&- 6>&-
-wait "$outpid" "$errpid" 2>/dev/null || true
-log "vm: exit $rc, total $(elapsed "$t0" "$(now)") s (boot + command + shutdown)"
-[[ $rc -ne 124 ]] || log "timed out after $timeout_s s"
-exit "$rc"
