@@ -227,8 +227,11 @@ script="$run_dir/guest.sh"
 set -u
 # First action: tell the host the guest is up and running this script (the run directory is
 # on an --rwdir), and leave the script's exit status there at the end.
-: >"$status_dir/guest-started" 2>/dev/null || echo "[with-vcan] warning: cannot write $status_dir" >&2
-trap 'echo $? >"$status_dir/guest-exit" 2>/dev/null' EXIT
+# If that is impossible the command is not run (exit 125): the host could not tell a start
+# failure from a command's failure, and would retry the command.
+: 2>/dev/null >"$status_dir/guest-started" ||
+    { echo "[with-vcan] cannot write $status_dir in the guest: not running the command" >&2; exit 125; }
+trap 'echo $? 2>/dev/null >"$status_dir/guest-exit"' EXIT
 up=$(cut -d" " -f1 /proc/uptime)
 echo "[with-vcan] guest $(uname -r) up, kernel uptime ${up} s" >&2
 for m in can can_raw vcan; do
