@@ -157,11 +157,6 @@ impl TvcBench {
         self.watchdog.as_ref().map(Watchdog::report)
     }
 
-    /// The end of the last cycle, as every consumer reads it.
-    pub fn snapshot(&self) -> &Snapshot {
-        &self.snapshot
-    }
-
     /// Apply a command (clamped to the gimbal range).
     pub fn set_command(&mut self, command: TvcCommand) {
         let limit = self.gimbal_limit_deg;

@@ -18,6 +18,37 @@ use bench::config::BenchConfig;
 use hil_core::{BenchSystem, LoopStatus, TxQueue};
 use proptest::prelude::*;
 
+/// What an edited configuration comes to.
+#[derive(Debug)]
+enum Outcome {
+    /// Refused at load.
+    Refused,
+    /// Loaded, then refused by the builder's own checks.
+    NotBuilt,
+    /// Loaded and built; its signals after three cycles.
+    Ran(Vec<(String, f64)>),
+}
+
+/// Load `text`, build its bench and run three cycles (a panic on the way is the caller's to see).
+fn outcome(text: &str) -> Outcome {
+    let Ok(c) = BenchConfig::from_toml(text, "fuzz.toml") else { return Outcome::Refused };
+    let Ok(mut b) = common::try_build(&c, &common::reference_db(), false) else { return Outcome::NotBuilt };
+    let mut tx = TxQueue::with_capacity(64);
+    for cycle in 0..3 {
+        b.update(cycle);
+        tx.clear();
+        b.write(cycle, &LoopStatus::default(), &mut tx);
+    }
+    let mut out = vec![0.0; b.signal_names().len()];
+    b.signals(&mut out);
+    Outcome::Ran(b.signal_names().into_iter().zip(out).collect())
+}
+
+/// The first signal that is not finite, if any.
+fn non_finite(signals: &[(String, f64)]) -> Option<&(String, f64)> {
+    signals.iter().find(|(_, v)| !v.is_finite())
+}
+
 const CONFIGS: [&str; 3] = ["callisto.toml", "callisto-hifi.toml", "callisto-flight.toml"];
 
 fn shipped(name: &str) -> String {
@@ -90,35 +121,14 @@ fn survey() {
                     toml::Value::Float(v)
                 };
                 let edited = toml::to_string(&d).unwrap();
-                let r = std::panic::catch_unwind(|| {
-                    let Ok(c) = BenchConfig::from_toml(&edited, "fuzz.toml") else { return true };
-                    if !v.is_finite() {
-                        return false;
-                    }
-                    let db = common::reference_db();
-                    let inputs = bench::build::BuildInputs {
-                        config_name: "f",
-                        database: &db,
-                        dbc_name: "d",
-                        send_loop_status: false,
-                    };
-                    let Ok(mut b) = bench::build::build_bench(&c, inputs) else { return true };
-                    let mut tx = TxQueue::with_capacity(64);
-                    let mut out = vec![0.0; b.signal_names().len()];
-                    for cycle in 0..3 {
-                        b.update(cycle);
-                        tx.clear();
-                        b.write(cycle, &LoopStatus::default(), &mut tx);
-                    }
-                    b.signals(&mut out);
-                    out.iter().all(|x| x.is_finite())
-                });
-                if !matches!(r, Ok(true)) {
-                    bad.insert(format!(
-                        "{name}: {} = {v} ({})",
-                        path.join("."),
-                        if r.is_err() { "panic" } else { "non-finite" }
-                    ));
+                let why = match std::panic::catch_unwind(|| outcome(&edited)) {
+                    Err(_) => Some("panic"),
+                    Ok(Outcome::Ran(_) | Outcome::NotBuilt) if !v.is_finite() => Some("non-finite value accepted"),
+                    Ok(Outcome::Ran(signals)) if non_finite(&signals).is_some() => Some("non-finite output"),
+                    Ok(_) => None,
+                };
+                if let Some(why) = why {
+                    bad.insert(format!("{name}: {} = {v} ({why})", path.join(".")));
                 }
             }
         }
@@ -141,31 +151,15 @@ proptest! {
         let mut paths = Vec::new();
         numeric_paths(&doc, &mut Vec::new(), &mut paths);
         let path = &paths[pick % paths.len()];
-        let non_finite = matches!(value, toml::Value::Float(x) if !x.is_finite());
-        *leaf(&mut doc, path) = value;
-        let edited = toml::to_string(&doc).unwrap();
-        let Ok(c) = BenchConfig::from_toml(&edited, "fuzz.toml") else { return Ok(()) };
-        prop_assert!(!non_finite, "{} = a non-finite number was accepted", path.join("."));
-        // Accepted: it must build (or be refused by the builder's own checks) and run finite.
-        let db = common::reference_db();
-        let inputs = bench::build::BuildInputs {
-            config_name: "fuzz.toml",
-            database: &db,
-            dbc_name: "tvc_bench.dbc",
-            send_loop_status: false,
-        };
-        let Ok(mut b) = bench::build::build_bench(&c, inputs) else { return Ok(()) };
-        let mut tx = TxQueue::with_capacity(64);
-        let mut out = vec![0.0; b.signal_names().len()];
-        for cycle in 0..3 {
-            b.update(cycle);
-            tx.clear();
-            b.write(cycle, &LoopStatus::default(), &mut tx);
+        let non_finite_value = matches!(value, toml::Value::Float(x) if !x.is_finite());
+        *leaf(&mut doc, path) = value.clone();
+        let outcome = outcome(&toml::to_string(&doc).unwrap());
+        if matches!(outcome, Outcome::Refused) {
+            return Ok(());
         }
-        b.signals(&mut out);
-        let names = b.signal_names();
-        for (name, v) in names.iter().zip(&out) {
-            prop_assert!(v.is_finite(), "{} set to {:?}: {name} = {v}", path.join("."), leaf(&mut doc, path));
-        }
+        prop_assert!(!non_finite_value, "{} = a non-finite number was accepted", path.join("."));
+        let Outcome::Ran(signals) = outcome else { return Ok(()) };
+        let bad = non_finite(&signals);
+        prop_assert!(bad.is_none(), "{} set to {value:?}: {bad:?}", path.join("."));
     }
 }

@@ -2,7 +2,7 @@
 //! `tvc-hil run` builds it (one builder call), on the reference DBC unless told otherwise.
 #![allow(dead_code)]
 
-use bench::build::{build_bench, BuildInputs};
+use bench::build::{build_bench, BuildError, BuildInputs};
 use bench::config::BenchConfig;
 use bench::system::TvcBench;
 use can_protocol::{Database, TVC_BENCH_DBC};
@@ -12,18 +12,21 @@ pub fn reference_db() -> Database {
     Database::from_dbc_str(TVC_BENCH_DBC).expect("the reference DBC loads")
 }
 
+/// The bench `c` describes, speaking `db`, or why there is none; `send_loop_status` as a
+/// realtime run (TVC_LOOP on the bus) or a stepped one.
+pub fn try_build(c: &BenchConfig, db: &Database, send_loop_status: bool) -> Result<TvcBench, BuildError> {
+    build_bench(c, BuildInputs { config_name: "test.toml", database: db, dbc_name: "test.dbc", send_loop_status })
+}
+
 /// The bench `c` describes, speaking `db` (stepped-run frames: no TVC_LOOP).
 pub fn build_on(c: &BenchConfig, db: &Database) -> TvcBench {
-    let inputs = BuildInputs { config_name: "test.toml", database: db, dbc_name: "test.dbc", send_loop_status: false };
-    build_bench(c, inputs).expect("the test configuration builds")
+    try_build(c, db, false).expect("the test configuration builds")
 }
 
 /// The bench `c` describes, on the reference DBC, sending the loop's health (TVC_LOOP) as a
 /// realtime run does.
 pub fn build_reporting_loop_status(c: &BenchConfig) -> TvcBench {
-    let db = reference_db();
-    let inputs = BuildInputs { config_name: "test.toml", database: &db, dbc_name: "test.dbc", send_loop_status: true };
-    build_bench(c, inputs).expect("the test configuration builds")
+    try_build(c, &reference_db(), true).expect("the test configuration builds")
 }
 
 /// The bench `c` describes, on the reference DBC.
