@@ -447,6 +447,13 @@ impl ContactPoint {
         self.sliding
     }
 
+    /// Whether the point at `p_w` is in contact (below the ground; the same test as
+    /// [`Self::force`]'s, so a point that fails it gets no force).
+    #[inline]
+    pub fn touches(&self, p_w: &Vector3<f64>) -> bool {
+        self.ground.height_m(p_w) < 0.0
+    }
+
     /// The contact with the point at `p_w` moving at `v_w` (world axes), at any stage of the
     /// current substep of the multibody's integrator. The state is not changed.
     #[inline]

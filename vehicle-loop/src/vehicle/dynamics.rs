@@ -67,8 +67,9 @@ pub(super) struct Derivative {
 }
 
 impl State {
-    fn advanced(&self, d: &Derivative, h: f64, children: usize, legs: usize) -> State {
-        let mut s = *self;
+    /// `self += d·h` in place (the state is a few hundred bytes: no copies per stage).
+    fn advance(&mut self, d: &Derivative, h: f64, children: usize, legs: usize) {
+        let s = self;
         s.position_w += d.position_w * h;
         s.attitude_wb += d.attitude_wb * h;
         s.velocity_s += d.velocity_s * h;
@@ -85,7 +86,6 @@ impl State {
         if legs > 0 {
             s.vessel_gas += d.vessel_gas * h;
         }
-        s
     }
 
     /// Every component finite.
@@ -180,10 +180,12 @@ pub(super) struct Solution {
 }
 
 impl Vehicle {
-    /// The accelerations of a state with the actuators' ports held.
-    pub(super) fn derivative(&self, st: &State, ports: &[LoadPort; 2]) -> Derivative {
-        let asm = self.assemble(st, ports);
-        let sol = self.solve(&asm, &asm.rhs, &asm.joint_rhs, &asm.leg_rhs);
+    /// The accelerations of a state with the actuators' ports held (`asm`: the scratch the
+    /// equations are assembled in, reused over the stages).
+    pub(super) fn derivative(&self, st: &State, ports: &[LoadPort; 2], asm: &mut Assembly) -> Derivative {
+        self.assemble(st, ports, asm);
+        let asm = &*asm;
+        let sol = self.solve(asm, &asm.rhs, &asm.joint_rhs, &asm.leg_rhs);
         let (v, w) = (st.velocity_s, st.rate_s);
         let r_ws = asm.r_ws;
         let x = sol.base;
@@ -217,8 +219,10 @@ impl Vehicle {
         out
     }
 
-    /// The mass matrix and right-hand sides of a state with the actuators' ports held.
-    pub(super) fn assemble(&self, st: &State, ports: &[LoadPort; 2]) -> Assembly {
+    /// The mass matrix and right-hand sides of a state with the actuators' ports held,
+    /// written over `asm` (every block the solve reads is set: the children's and legs'
+    /// up to their counts).
+    pub(super) fn assemble(&self, st: &State, ports: &[LoadPort; 2], asm: &mut Assembly) {
         let s = &self.substep;
         let r_ws = st.rotation_ws();
         let g = r_ws.transpose() * s.gravity_w;
@@ -231,20 +235,7 @@ impl Vehicle {
         let mut r_m = -w.cross(&(s.base_inertia_o * w)) - s.inertia_rate_s * w;
         // Per child: coupling block, joint mass matrix and right-hand side, written in place
         // (the assembly is a few kB: no copies of it per stage).
-        let mut asm = Assembly {
-            a: Matrix6::zeros(),
-            rhs: Vector6::zeros(),
-            coupling: [Matrix6x2::zeros(); MAX_CHILDREN],
-            joint_mass: [Matrix2::zeros(); MAX_CHILDREN],
-            joint_rhs: [Vector2::zeros(); MAX_CHILDREN],
-            leg_coupling: [Vector6::zeros(); MAX_LEGS],
-            leg_inertia: [1.0; MAX_LEGS],
-            leg_rhs: [0.0; MAX_LEGS],
-            leg_free: [false; MAX_LEGS],
-            strut_flow: [0.0; MAX_LEGS],
-            r_ws,
-            aero: AeroLoad::default(),
-        };
+        asm.r_ws = r_ws;
         // The actuators' lever arms and velocity terms of the substep's start, held over it
         // like their ports (their change over one substep is ~1e-5 relative; recomputing
         // them per stage was a tenth of the step).
@@ -254,7 +245,9 @@ impl Vehicle {
             let c = &s.children[k];
             let (q, qd) = (st.joint[k], st.joint_rate[k]);
             if c.mass_kg <= 0.0 {
+                asm.coupling[k] = Matrix6x2::zeros();
                 asm.joint_mass[k] = Matrix2::identity();
+                asm.joint_rhs[k] = Vector2::zeros();
                 continue;
             }
             let pose = Pose::new(q, qd);
@@ -325,7 +318,7 @@ impl Vehicle {
         r_m += first.cross(&g);
         if self.landing.is_active() {
             let mut sums = super::landing::Sums { mass, first, inertia_o, r_f, r_m };
-            self.landing.assemble(st, &g, &mut sums, &mut asm);
+            self.landing.assemble(st, &g, &mut sums, asm);
             (mass, first, inertia_o, r_f, r_m) = (sums.mass, sums.first, sums.inertia_o, sums.r_f, sums.r_m);
         }
         r_f += -engine_axis * s.thrust_n;
@@ -347,7 +340,6 @@ impl Vehicle {
         a.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&first)));
         a.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&first));
         a.fixed_view_mut::<3, 3>(3, 3).copy_from(&inertia_o);
-        asm
     }
 
     /// The tree solve of `M·u = (base_rhs, joint_rhs, leg_rhs)` with the blocks of `asm`: the
@@ -425,16 +417,22 @@ impl Multibody for Vehicle {
         if legs > 0 {
             self.landing.prepare(&s0);
         }
-        let k1 = self.derivative(&s0, ports);
-        let k2 = self.derivative(&s0.advanced(&k1, 0.5 * dt, n, legs), ports);
-        let k3 = self.derivative(&s0.advanced(&k1, -dt, n, legs).advanced(&k2, 2.0 * dt, n, legs), ports);
+        let mut asm = Assembly::empty();
+        let k1 = self.derivative(&s0, ports, &mut asm);
+        let mut stage = s0;
+        stage.advance(&k1, 0.5 * dt, n, legs);
+        let k2 = self.derivative(&stage, ports, &mut asm);
+        stage = s0;
+        stage.advance(&k1, -dt, n, legs);
+        stage.advance(&k2, 2.0 * dt, n, legs);
+        let k3 = self.derivative(&stage, ports, &mut asm);
         let mut next = s0;
         for (k, weight) in [(&k1, 1.0), (&k2, 4.0), (&k3, 1.0)] {
-            next = next.advanced(k, dt * weight / 6.0, n, legs);
+            next.advance(k, dt * weight / 6.0, n, legs);
         }
         next.attitude_wb = *UnitQuaternion::new_normalize(next.attitude_wb).quaternion();
         if legs > 0 {
-            self.leg_stops(&mut next, ports, dt);
+            self.leg_stops(&mut next, ports, dt, &mut asm);
         }
         if !next.is_finite() {
             // The step blew up (a contact driven far beyond what the step resolves): hold
@@ -476,12 +474,13 @@ impl Vehicle {
     /// momentum but the locked leg's own is what it was (the base rows: the system's linear
     /// momentum and its angular momentum about O).
     #[allow(clippy::needless_range_loop)] // parallel fixed-size arrays, indexed by child
-    fn leg_stops(&mut self, next: &mut State, ports: &[LoadPort; 2], dt: f64) {
+    fn leg_stops(&mut self, next: &mut State, ports: &[LoadPort; 2], dt: f64, before: &mut Assembly) {
         let hit = self.landing.stops_passed(next);
         if !hit.iter().any(|h| *h) {
             return;
         }
-        let before = self.assemble(next, ports);
+        self.assemble(next, ports, before);
+        let before = &*before;
         let u = Vector6::new(
             next.velocity_s[0],
             next.velocity_s[1],
@@ -504,7 +503,8 @@ impl Vehicle {
             p_leg[l] = before.leg_coupling[l].dot(&u) + before.leg_inertia[l] * rate;
         }
         self.landing.apply_stops(next, &hit, self.time_s + dt);
-        let mut after = self.assemble(next, ports);
+        let mut after = Assembly::empty();
+        self.assemble(next, ports, &mut after);
         for (free, h) in after.leg_free.iter_mut().zip(&hit) {
             *free &= !h;
         }
@@ -579,6 +579,26 @@ impl Derivative {
             accel_o_s: Vector3::zeros(),
             stroke_accel: [0.0; 2],
             reaction: Vector6::zeros(),
+            aero: AeroLoad::default(),
+        }
+    }
+}
+
+impl Assembly {
+    /// All blocks zero (a scratch for [`Vehicle::assemble`]).
+    pub(super) fn empty() -> Self {
+        Assembly {
+            a: Matrix6::zeros(),
+            rhs: Vector6::zeros(),
+            coupling: [Matrix6x2::zeros(); MAX_CHILDREN],
+            joint_mass: [Matrix2::zeros(); MAX_CHILDREN],
+            joint_rhs: [Vector2::zeros(); MAX_CHILDREN],
+            leg_coupling: [Vector6::zeros(); MAX_LEGS],
+            leg_inertia: [1.0; MAX_LEGS],
+            leg_rhs: [0.0; MAX_LEGS],
+            leg_free: [false; MAX_LEGS],
+            strut_flow: [0.0; MAX_LEGS],
+            r_ws: Matrix3::zeros(),
             aero: AeroLoad::default(),
         }
     }

@@ -75,6 +75,9 @@ pub(super) struct Landing {
     active: bool,
     /// Each held leg's pose over the substep (its λ does not move): computed once.
     held: [Option<LegAt>; MAX_LEGS],
+    /// The held legs together, rigid on the base over the substep: mass, first moment and
+    /// inertia about O (S axes).
+    held_body: (f64, Vector3<f64>, Matrix3<f64>),
 }
 
 impl Landing {
@@ -115,6 +118,7 @@ impl Landing {
             touchdown_time_s: None,
             active,
             held: [None; MAX_LEGS],
+            held_body: (0.0, Vector3::zeros(), Matrix3::zeros()),
         };
         let deployed =
             p.legs.as_ref().is_some_and(|l: &LegsParams| l.initially_deployed || l.level == LegsLevel::Rigid);
@@ -172,11 +176,19 @@ impl Landing {
         outcome
     }
 
-    /// Before a substep's stages: the held legs' poses (λ fixed over the substep).
+    /// Before a substep's stages: the held legs' poses (λ fixed over the substep), and
+    /// their sum as one rigid body on the base.
     pub(super) fn prepare(&mut self, st: &State) {
+        self.held_body = (0.0, Vector3::zeros(), Matrix3::zeros());
         if let Some(l) = &self.legs {
             for (k, leg) in l.legs().iter().enumerate() {
                 self.held[k] = (!leg.is_free()).then(|| leg.at(st.leg_angle[k], 0.0));
+                if let Some(at) = &self.held[k] {
+                    let (m, c) = (leg.mass_kg(), at.com_m);
+                    self.held_body.0 += m;
+                    self.held_body.1 += c * m;
+                    self.held_body.2 += at.inertia_about_com_kg_m2 + super::point_inertia(m, &c);
+                }
             }
         }
     }
@@ -194,33 +206,41 @@ impl Landing {
             let (ambient, rt) = (l.ambient_pa(), l.vessel().rt());
             for (k, leg) in l.legs().iter().enumerate() {
                 let (lam, lamd) = (st.leg_angle[k], st.leg_rate[k]);
-                let at = self.held[k].unwrap_or_else(|| leg.at(lam, lamd));
+                // The scratch holds the last stage's rows: this leg's are set below or reset.
+                (asm.leg_coupling[k], asm.leg_inertia[k], asm.leg_rhs[k]) = (Vector6::zeros(), 1.0, 0.0);
+                asm.strut_flow[k] = 0.0;
+                let held = self.held[k];
+                let at = held.unwrap_or_else(|| leg.at(lam, lamd));
                 let (m, p, e, c, ic) = (leg.mass_kg(), leg.hinge_s(), leg.axis(), at.com_m, at.inertia_about_com_kg_m2);
                 hinge[k] = p;
                 axis[k] = e;
                 tips[k] = at.tip_m;
-                let rho = c - p;
-                let big_w = w + e * lamd;
-                let w_e = w.cross(&e) * lamd;
-                let e_rho = e.cross(&rho);
-                let beta = w.cross(&w.cross(&p)) + w_e.cross(&rho) + big_w.cross(&big_w.cross(&rho));
-                let bias_rot = ic * w_e + big_w.cross(&(ic * big_w));
-                sums.mass += m;
-                sums.first += c * m;
-                sums.inertia_o += ic + super::point_inertia(m, &c);
-                sums.r_f += (g - beta) * m;
-                sums.r_m += c.cross(&((g - beta) * m)) - bias_rot;
                 let free = leg.is_free();
                 asm.leg_free[k] = free;
-                if leg.is_commanded() && self.level == LegsLevel::Multibody {
-                    let drive = leg.drive_with(&at.primary, lam, st.strut_gas[k], pv, ambient, rt);
-                    asm.strut_flow[k] = drive.flow_kg_s;
-                    if free {
+                let drive = (leg.is_commanded() && self.level == LegsLevel::Multibody)
+                    .then(|| leg.drive_with(&at.primary, lam, st.strut_gas[k], pv, ambient, rt));
+                if let Some(d) = &drive {
+                    asm.strut_flow[k] = d.flow_kg_s;
+                }
+                // A leg held since `prepare` is in `held_body` (and has no row).
+                if held.is_none() {
+                    let rho = c - p;
+                    let big_w = w + e * lamd;
+                    let w_e = w.cross(&e) * lamd;
+                    let e_rho = e.cross(&rho);
+                    let beta = w.cross(&w.cross(&p)) + w_e.cross(&rho) + big_w.cross(&big_w.cross(&rho));
+                    let bias_rot = ic * w_e + big_w.cross(&(ic * big_w));
+                    sums.mass += m;
+                    sums.first += c * m;
+                    sums.inertia_o += ic + super::point_inertia(m, &c);
+                    sums.r_f += (g - beta) * m;
+                    sums.r_m += c.cross(&((g - beta) * m)) - bias_rot;
+                    if let (true, Some(d)) = (free, &drive) {
                         let b_m = ic * e + c.cross(&e_rho) * m;
                         asm.leg_coupling[k] =
                             Vector6::new(e_rho[0] * m, e_rho[1] * m, e_rho[2] * m, b_m[0], b_m[1], b_m[2]);
                         asm.leg_inertia[k] = e.dot(&(ic * e)) + m * e_rho.norm_squared();
-                        asm.leg_rhs[k] = drive.torque_n_m + e_rho.dot(&(g - beta)) * m - e.dot(&bias_rot);
+                        asm.leg_rhs[k] = d.torque_n_m + e_rho.dot(&(g - beta)) * m - e.dot(&bias_rot);
                     }
                 }
                 if let Some(aero) = &self.leg_aero {
@@ -246,13 +266,30 @@ impl Landing {
                 }
             }
         }
+        if self.held_body.0 > 0.0 {
+            // The held legs as one body rigid on the base (λ̇ = 0): the terms of each leg
+            // summed, m·c×(ω×(ω×c)) + ω×(I_c·ω) = ω×(I_O·ω) for each.
+            let (m, first, inertia_o) = &self.held_body;
+            sums.mass += m;
+            sums.first += first;
+            sums.inertia_o += inertia_o;
+            sums.r_f += g * *m - w.cross(&w.cross(first));
+            sums.r_m += first.cross(g) - w.cross(&(inertia_o * w));
+        }
         for c in &self.contacts {
-            let (p_s, rel) = match c.body {
-                ContactBody::Base => (c.point.position_body_m(), Vector3::zeros()),
-                ContactBody::LegTip(k) => (tips[k], axis[k].cross(&(tips[k] - hinge[k])) * st.leg_rate[k]),
+            let p_s = match c.body {
+                ContactBody::Base => c.point.position_body_m(),
+                ContactBody::LegTip(k) => tips[k],
+            };
+            let p_w = st.position_w + asm.r_ws * p_s;
+            if !c.point.touches(&p_w) {
+                continue; // the points in the air cost a transform only
+            }
+            let rel = match c.body {
+                ContactBody::Base => Vector3::zeros(),
+                ContactBody::LegTip(k) => axis[k].cross(&(tips[k] - hinge[k])) * st.leg_rate[k],
             };
             let v_s = v + w.cross(&p_s) + rel;
-            let p_w = st.position_w + asm.r_ws * p_s;
             let out = c.point.force(p_w, asm.r_ws * v_s);
             if out.contact {
                 let f_s = asm.r_ws.transpose() * out.force_w_n;
@@ -338,7 +375,12 @@ impl Landing {
                 ContactBody::Base => (c.point.position_body_m(), Vector3::zeros()),
                 ContactBody::LegTip(k) => {
                     let l = self.legs.as_ref().map(|l| &l.legs()[k]);
-                    let tip = l.map_or(Vector3::zeros(), |l| l.tip_at(st.leg_angle[k]));
+                    // A leg held over the substep has its pose from `prepare`.
+                    let tip = match (self.held[k], l) {
+                        (Some(at), _) => at.tip_m,
+                        (None, Some(l)) => l.tip_at(st.leg_angle[k]),
+                        (None, None) => Vector3::zeros(),
+                    };
                     let rel = l.map_or(Vector3::zeros(), |l| l.axis().cross(&(tip - l.hinge_s())) * st.leg_rate[k]);
                     (tip, rel)
                 }
