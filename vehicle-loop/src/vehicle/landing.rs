@@ -58,6 +58,17 @@ pub(super) struct Contact {
     pub(super) body: ContactBody,
 }
 
+impl Contact {
+    /// Where the point is on the vehicle, S axes, m; `tip(l)` gives leg l's tip.
+    #[inline]
+    pub(super) fn position_s(&self, tip: impl FnOnce(usize) -> Vector3<f64>) -> Vector3<f64> {
+        match self.body {
+            ContactBody::Base => self.point.position_body_m(),
+            ContactBody::LegTip(k) => tip(k),
+        }
+    }
+}
+
 /// The landing parts of a vehicle; inactive (and costless) when it has none.
 #[derive(Clone, Debug)]
 pub(super) struct Landing {
@@ -277,10 +288,7 @@ impl Landing {
             sums.r_m += first.cross(g) - w.cross(&(inertia_o * w));
         }
         for c in &self.contacts {
-            let p_s = match c.body {
-                ContactBody::Base => c.point.position_body_m(),
-                ContactBody::LegTip(k) => tips[k],
-            };
+            let p_s = c.position_s(|k| tips[k]);
             let p_w = st.position_w + asm.r_ws * p_s;
             if !c.point.touches(&p_w) {
                 continue; // the points in the air cost a transform only
@@ -371,19 +379,15 @@ impl Landing {
         }
         let (v, w) = (st.velocity_s, st.rate_s);
         for (c, out) in self.contacts.iter_mut().zip(self.contact_out.iter_mut()) {
-            let (p_s, rel) = match c.body {
-                ContactBody::Base => (c.point.position_body_m(), Vector3::zeros()),
-                ContactBody::LegTip(k) => {
-                    let l = self.legs.as_ref().map(|l| &l.legs()[k]);
-                    // A leg held over the substep has its pose from `prepare`.
-                    let tip = match (self.held[k], l) {
-                        (Some(at), _) => at.tip_m,
-                        (None, Some(l)) => l.tip_at(st.leg_angle[k]),
-                        (None, None) => Vector3::zeros(),
-                    };
-                    let rel = l.map_or(Vector3::zeros(), |l| l.axis().cross(&(tip - l.hinge_s())) * st.leg_rate[k]);
-                    (tip, rel)
+            // A leg held over the substep has its pose from `prepare`.
+            let held = &self.held;
+            let p_s = c.position_s(|k| held[k].map_or_else(|| tip_s(&self.legs, k, st.leg_angle[k]), |at| at.tip_m));
+            let rel = match (c.body, &self.legs) {
+                (ContactBody::LegTip(k), Some(l)) => {
+                    let leg = &l.legs()[k];
+                    leg.axis().cross(&(p_s - leg.hinge_s())) * st.leg_rate[k]
                 }
+                _ => Vector3::zeros(),
             };
             let v_s = v + w.cross(&p_s) + rel;
             *out = c.point.step(st.position_w + r_ws * p_s, r_ws * v_s);
@@ -400,12 +404,7 @@ impl Landing {
         self.contacts
             .iter()
             .map(|c| {
-                let p_s = match c.body {
-                    ContactBody::Base => c.point.position_body_m(),
-                    ContactBody::LegTip(k) => {
-                        self.legs.as_ref().map_or(Vector3::zeros(), |l| l.legs()[k].tip_at(st.leg_angle[k]))
-                    }
-                };
+                let p_s = c.position_s(|k| tip_s(&self.legs, k, st.leg_angle[k]));
                 g.height_m(&(st.position_w + r_ws * p_s))
             })
             .reduce(f64::min)
@@ -446,4 +445,9 @@ impl Landing {
         }
         o
     }
+}
+
+/// Leg k's tip at `lambda`, S axes, m (the origin without legs).
+pub(super) fn tip_s(legs: &Option<LegsAssembly>, k: usize, lambda: f64) -> Vector3<f64> {
+    legs.as_ref().map_or(Vector3::zeros(), |l| l.legs()[k].tip_at(lambda))
 }

@@ -375,8 +375,15 @@ impl Vehicle {
     /// Bodies of the current instant as `(mass, CoM in S, velocity of the CoM in S, inertia
     /// about the CoM in S, angular velocity in S)`, the base first.
     fn bodies(&self) -> impl Iterator<Item = (f64, Vector3<f64>, Vector3<f64>, Matrix3<f64>, Vector3<f64>)> + '_ {
+        self.bodies_at(&self.state)
+    }
+
+    /// As [`Self::bodies`], at the state `st` (the substep's parameters held).
+    fn bodies_at<'a>(
+        &'a self,
+        st: &'a State,
+    ) -> impl Iterator<Item = (f64, Vector3<f64>, Vector3<f64>, Matrix3<f64>, Vector3<f64>)> + 'a {
         let s = &self.substep;
-        let st = &self.state;
         let (v, w) = (st.velocity_s, st.rate_s);
         let base_com = s.base_moment_s / s.base_mass_kg;
         let base_inertia = s.base_inertia_o - point_inertia(s.base_mass_kg, &base_com);
@@ -433,10 +440,15 @@ impl Vehicle {
 
     /// Mass, CoM and inertia of the whole vehicle now.
     pub fn mass_properties(&self) -> MassProperties {
+        self.mass_properties_at(&self.state)
+    }
+
+    /// Mass, CoM and inertia of the whole vehicle at the state `st`.
+    fn mass_properties_at(&self, st: &State) -> MassProperties {
         let mut mass = 0.0;
         let mut first = Vector3::zeros();
         let mut inertia_o = Matrix3::zeros();
-        for (m, com, _, inertia, _) in self.bodies() {
+        for (m, com, _, inertia, _) in self.bodies_at(st) {
             mass += m;
             first += com * m;
             inertia_o += inertia + point_inertia(m, &com);
@@ -510,19 +522,14 @@ impl Vehicle {
                     deployed.leg_angle[k] = leg.latch_rad();
                 }
             }
-            let props = Vehicle { state: deployed, ..self.clone() }.mass_properties();
+            let props = self.mass_properties_at(&deployed);
             let inv = props.inertia_com_s.try_inverse().unwrap_or_else(Matrix3::zeros);
             let weight = props.mass_kg * self.gravity_w.norm().max(9.80665);
             let n = -Vector3::x();
             for c in &self.landing.contacts {
-                let p = match c.body {
-                    landing::ContactBody::Base => c.point.position_body_m(),
-                    landing::ContactBody::LegTip(k) => self
-                        .landing
-                        .legs
-                        .as_ref()
-                        .map_or(Vector3::zeros(), |l| l.legs()[k].tip_at(l.legs()[k].latch_rad())),
-                };
+                let legs = &self.landing.legs;
+                let p =
+                    c.position_s(|k| landing::tip_s(legs, k, legs.as_ref().map_or(0.0, |l| l.legs()[k].latch_rad())));
                 let rn = (p - props.com_s_m).cross(&n);
                 let m_eff = 1.0 / (1.0 / props.mass_kg + rn.dot(&(inv * rn)));
                 let (dt, what) = g.max_step_s(m_eff, 2.0 * weight);
