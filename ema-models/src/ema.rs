@@ -569,7 +569,12 @@ mod tests {
     #[test]
     fn incompatible_levels_are_refused() {
         let mut p = params();
-        p.pde = PdeParams::L3(FieldOrientedDriveParams { current_loop_bandwidth_rad_s: 1.0, dc_bus_voltage_v: 1.0 });
+        p.pde = PdeParams::L3(FieldOrientedDriveParams {
+            current_loop_bandwidth_rad_s: 1.0,
+            dc_bus_voltage_v: 1.0,
+            current_limit_a: None,
+            field_weakening: false,
+        });
         let err = Ema::new(&p, 1.0).unwrap_err();
         assert!(err.field.starts_with("pde"), "{err}");
     }

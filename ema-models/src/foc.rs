@@ -6,12 +6,14 @@ use crate::dq::{abc_to_dq_at, dq_to_abc_at, linear_voltage_limit};
 use crate::params::{FieldOrientedDriveParams, PmsmParams};
 use crate::ports::{DriveOutput, MotorFeedback, PowerDrive};
 
-/// Level 3: field-oriented current control. The torque demand sets `i_q* = τ*/(1.5·p·ψ_m)`
-/// with `i_d* = 0`; a PI loop per axis (gains `K_p = L·ω_c`, `K_i = R·ω_c`, which cancel the
-/// winding's R/L pole and leave a first-order loop of bandwidth ω_c), with the back-EMF and
-/// cross-coupling fed forward, gives the dq voltage; it is limited to the inverter's linear
-/// range `V_dc/√3` (the integrators stop while limited), then turned into phase voltages by
-/// the inverse Park and Clarke transforms and applied by an ideal source.
+/// Level 3: field-oriented current control. The torque demand sets the dq current
+/// reference ([`FieldOrientedDrive::current_reference_dq`]: field weakening, the current
+/// limit with d-axis priority, the reluctance torque of a salient machine); a PI loop per
+/// axis (gains `K_p = L·ω_c`, `K_i = R·ω_c`, which cancel the winding's R/L pole and leave a
+/// first-order loop of bandwidth ω_c), with the back-EMF and cross-coupling fed forward,
+/// gives the dq voltage; it is limited to the inverter's linear range `V_dc/√3` (the
+/// integrators stop while limited), then turned into phase voltages by the inverse Park and
+/// Clarke transforms and applied by an ideal source.
 #[derive(Clone, Copy, Debug)]
 pub struct FieldOrientedDrive {
     pole_pairs: f64,
@@ -20,10 +22,20 @@ pub struct FieldOrientedDrive {
     flux_wb: f64,
     kp: [f64; 2],
     ki: [f64; 2],
+    resistance_ohm: f64,
     voltage_limit_v: f64,
+    /// `|i_dq|` limit, A (infinite without one).
+    current_limit_a: f64,
+    field_weakening: bool,
     integral_v: [f64; 2],
     bandwidth_rad_s: f64,
+    /// The reference of the last control update, A.
+    reference_a: [f64; 2],
 }
+
+/// Share of the linear voltage range the field weakening plans the steady state for: the
+/// rest is the current loops' headroom for changing the current.
+pub const FIELD_WEAKENING_VOLTAGE_SHARE: f64 = 0.95;
 
 impl FieldOrientedDrive {
     /// From validated current-loop and machine records (the gains need the motor's R and L).
@@ -38,9 +50,13 @@ impl FieldOrientedDrive {
             flux_wb: motor.flux_linkage_wb,
             kp: [ld * w, lq * w],
             ki: [r * w, r * w],
+            resistance_ohm: r,
             voltage_limit_v: linear_voltage_limit(pde.dc_bus_voltage_v),
+            current_limit_a: pde.current_limit_a.unwrap_or(f64::INFINITY),
+            field_weakening: pde.field_weakening,
             integral_v: [0.0; 2],
             bandwidth_rad_s: w,
+            reference_a: [0.0; 2],
         }
     }
 }
@@ -63,7 +79,8 @@ impl FieldOrientedDrive {
     ) -> [f64; 2] {
         let w_e = self.pole_pairs * feedback.rotor_speed_rad_s;
         let i = abc_to_dq_at(feedback.phase_currents_a, sin_cos);
-        let reference = self.current_reference_dq(torque_demand_n_m);
+        let reference = self.current_reference_dq(torque_demand_n_m, w_e);
+        self.reference_a = reference;
         let error = [reference[0] - i[0], reference[1] - i[1]];
         let feedforward = [-w_e * self.lq_h * i[1], w_e * (self.ld_h * i[0] + self.flux_wb)];
         let v_pi = |k: usize| self.kp[k] * error[k] + self.integral_v[k] + feedforward[k];
@@ -80,9 +97,42 @@ impl FieldOrientedDrive {
         v
     }
 
-    /// The dq current asked for a torque: `i_d* = 0`, `i_q* = τ*/(1.5·p·ψ_m)`, A.
-    pub fn current_reference_dq(&self, torque_demand_n_m: f64) -> [f64; 2] {
-        [0.0, torque_demand_n_m / (1.5 * self.pole_pairs * self.flux_wb)]
+    /// The dq current asked for a torque at the electrical speed `w_e` (rad/s), A:
+    /// - `i_d* = 0`, or with field weakening the largest `i_d ≤ 0` whose steady-state voltage
+    ///   `v_d = R·i_d − ω_e·L_q·i_q`, `v_q = R·i_q + ω_e·(L_d·i_d + ψ_m)` fits
+    ///   [`FIELD_WEAKENING_VOLTAGE_SHARE`] of the linear range for the `i_q` of the demand
+    ///   (the root of that quadratic in `i_d`; the voltage's minimum when no `i_d` reaches it);
+    /// - the current limit with the d axis first: `|i_d*| ≤ I_max`, `|i_q*| ≤ √(I_max² − i_d*²)`;
+    /// - `i_q* = τ*/(1.5·p·(ψ_m + (L_d − L_q)·i_d*))`, the reluctance torque counted, so the
+    ///   machine gives the demand (not more) while it is within the limits.
+    pub fn current_reference_dq(&self, torque_demand_n_m: f64, w_e: f64) -> [f64; 2] {
+        let (ld, lq, psi, r) = (self.ld_h, self.lq_h, self.flux_wb, self.resistance_ohm);
+        let i_max = self.current_limit_a;
+        let k_t = 1.5 * self.pole_pairs;
+        let mut i_d = 0.0;
+        if self.field_weakening {
+            let i_q = (torque_demand_n_m / (k_t * psi)).clamp(-i_max, i_max);
+            let v = FIELD_WEAKENING_VOLTAGE_SHARE * self.voltage_limit_v;
+            // |v|² = V² as a·i_d² + b·i_d + c = 0.
+            let a = r * r + (w_e * ld).powi(2);
+            let b = 2.0 * (-r * w_e * lq * i_q + (r * i_q + w_e * psi) * w_e * ld);
+            let c = (w_e * lq * i_q).powi(2) + (r * i_q + w_e * psi).powi(2) - v * v;
+            if a > 0.0 && c > 0.0 {
+                let disc = b * b - 4.0 * a * c;
+                let root = if disc >= 0.0 { (-b + disc.sqrt()) / (2.0 * a) } else { -b / (2.0 * a) };
+                i_d = root.clamp(-i_max, 0.0);
+            }
+        }
+        let i_q_max = (i_max * i_max - i_d * i_d).max(0.0).sqrt();
+        // A machine with L_d > L_q loses flux to a negative i_d: keep the torque constant's sign.
+        let flux = (psi + (ld - lq) * i_d).max(0.1 * psi);
+        let i_q = (torque_demand_n_m / (k_t * flux)).clamp(-i_q_max, i_q_max);
+        [i_d, i_q]
+    }
+
+    /// The current reference of the last control update, A.
+    pub fn last_reference_dq(&self) -> [f64; 2] {
+        self.reference_a
     }
 
     /// Motor pole pairs.
@@ -100,7 +150,11 @@ impl PowerDrive for FieldOrientedDrive {
     fn step(&mut self, torque_demand_n_m: f64, feedback: MotorFeedback, dt: f64) -> DriveOutput {
         let sin_cos = (self.pole_pairs * feedback.rotor_angle_rad).sin_cos();
         let v = self.voltage_dq_at(torque_demand_n_m, feedback, sin_cos, dt);
-        DriveOutput::PhaseVoltages { volts: dq_to_abc_at(v, sin_cos) }
+        // The phase voltages are held over the step while the rotor turns by ω_e·dt: turned
+        // out at the step's mid-angle, their dq mean has the intended direction (the delay
+        // compensation of digital drives; without it the vector lags by ω_e·dt/2).
+        let mid = (self.pole_pairs * (feedback.rotor_angle_rad + 0.5 * feedback.rotor_speed_rad_s * dt)).sin_cos();
+        DriveOutput::PhaseVoltages { volts: dq_to_abc_at(v, mid) }
     }
 }
 
@@ -123,12 +177,14 @@ mod tests {
         }
     }
 
-    /// A level-3 drive (ω_c = 2000 rad/s) on a bus of `dc_bus_v`, and its level-2 motor.
+    /// A level-3 drive (ω_c = 2000 rad/s) on a bus of `dc_bus_v`, without field weakening
+    /// or a current limit, and its level-2 motor.
     fn drive_and_motor(dc_bus_v: f64) -> (FieldOrientedDrive, crate::motor::PmsmDq) {
         let pde = PdeParams {
             level: 3,
             current_loop_bandwidth_rad_s: Some(2000.0),
             dc_bus_voltage_v: Some(dc_bus_v),
+            field_weakening: false,
             ..PdeParams::default()
         };
         let mp = motor_params();
@@ -207,5 +263,110 @@ mod tests {
             last = step(1.0, &mut shaft);
         }
         assert!((last.1 - target).abs() < 0.01 * target, "i_q {} A vs {target} A", last.1);
+    }
+
+    /// A level-3 drive with the given limit and field weakening, on the motor of `mp`.
+    fn limited_drive(mp: &MotorParams, dc_bus_v: f64, limit_a: Option<f64>, fw: bool) -> FieldOrientedDrive {
+        let pde = PdeParams {
+            level: 3,
+            current_loop_bandwidth_rad_s: Some(2000.0),
+            dc_bus_voltage_v: Some(dc_bus_v),
+            current_limit_a: limit_a,
+            field_weakening: fw,
+            ..PdeParams::default()
+        };
+        FieldOrientedDrive::new(&pde.loops(), &mp.machine())
+    }
+
+    /// Runs `drive` on the level-2 motor of `mp` at a fixed speed; returns the last dq
+    /// currents, torque and the largest applied dq voltage.
+    fn settle(
+        drive: &mut FieldOrientedDrive,
+        mp: &MotorParams,
+        speed: f64,
+        demand: f64,
+        steps: usize,
+    ) -> ([f64; 2], f64, f64) {
+        use crate::ports::{Motor, ShaftState};
+        let mut motor = crate::motor::PmsmDq::from_params(mp);
+        let p = f64::from(mp.pole_pairs.unwrap());
+        let mut shaft = ShaftState { angle_rad: 0.1, speed_rad_s: speed };
+        let (mut torque, mut v_max) = (0.0, 0.0f64);
+        for _ in 0..steps {
+            let feed = drive.step(demand, motor.feedback(shaft), 1e-6);
+            let DriveOutput::PhaseVoltages { volts } = feed else { panic!("torque from a dq drive") };
+            let v = abc_to_dq(volts, p * shaft.angle_rad);
+            v_max = v_max.max(v[0].hypot(v[1]));
+            torque = motor.step(feed, shaft, 1e-6).torque_n_m;
+            shaft.angle_rad += speed * 1e-6;
+        }
+        (motor.currents_dq_a(), torque, v_max)
+    }
+
+    /// At standstill a demand of 10 N·m asks 33.3 A of i_q (K_t = 1.5·4·0.05 = 0.3 N·m/A);
+    /// a 10 A limit holds the current vector at 10 A, all of it on q (no field weakening
+    /// needed at rest), so the machine gives K_t·10 A = 3 N·m.
+    #[test]
+    fn the_current_limit_saturates_the_torque_demand() {
+        let mp = motor_params();
+        let mut drive = limited_drive(&mp, 270.0, Some(10.0), true);
+        assert_eq!(drive.current_reference_dq(10.0, 0.0), [0.0, 10.0]);
+        assert_eq!(drive.current_reference_dq(-10.0, 0.0), [0.0, -10.0]);
+        let (i, torque, _) = settle(&mut drive, &mp, 0.0, 10.0, 20_000);
+        assert!(i[0].abs() < 1e-6 && (i[1] - 10.0).abs() < 1e-3, "i_dq {i:?}");
+        assert!((torque - 3.0).abs() < 1e-3, "torque {torque}");
+    }
+
+    /// The case the bus alone cannot serve (`level_3_voltage_is_limited_by_the_dc_bus_without_windup`:
+    /// 10 A of i_q at ω_e = 1200 rad/s on 108 V): field weakening finds the i_d whose
+    /// steady-state voltage is 95% of V_dc/√3, and with it the demand is met. Checked
+    /// against the machine's own voltage equations at that current, and the motor's torque.
+    #[test]
+    fn field_weakening_reaches_a_demand_the_bus_alone_cannot() {
+        let mp = motor_params();
+        let (dc_bus, speed, demand) = (108.0, 300.0, 3.0);
+        let mut drive = limited_drive(&mp, dc_bus, None, true);
+        let w_e = 4.0 * speed;
+        let [i_d, i_q] = drive.current_reference_dq(demand, w_e);
+        let (r, l, psi) = (0.2, 1.0e-3, 0.05);
+        let v = (r * i_d - w_e * l * i_q).hypot(r * i_q + w_e * (l * i_d + psi));
+        let v_lim = dc_bus / 3f64.sqrt();
+        assert!(i_d < -1.0, "no field weakening: i_d {i_d} A");
+        assert!((v - 0.95 * v_lim).abs() < 1e-9 * v_lim, "steady voltage {v} V vs {} V", 0.95 * v_lim);
+        assert!((i_q - demand / 0.3).abs() < 1e-12, "i_q {i_q} A (isotropic: no reluctance torque)");
+        let (i, torque, v_max) = settle(&mut drive, &mp, speed, demand, 50_000);
+        assert!((i[0] - i_d).abs() < 0.01 * i_q.abs() && (i[1] - i_q).abs() < 0.01 * i_q, "i_dq {i:?}");
+        assert!((torque - demand).abs() < 0.01 * demand, "torque {torque} N·m");
+        assert!(v_max <= v_lim * (1.0 + 1e-12), "{v_max} V over {v_lim} V");
+    }
+
+    /// With the d axis first: where the field weakening takes 6 A of a 10 A limit, i_q gets
+    /// at most √(10² − 6²) = 8 A. And on a salient machine (L_d = 0.8 mH < L_q = 1.0 mH) the
+    /// reluctance torque of that negative i_d, 1.5·p·(L_d − L_q)·i_d·i_q, is counted in
+    /// i_q*: the machine gives the demand, not more.
+    #[test]
+    fn the_d_axis_has_priority_and_the_reluctance_torque_is_counted() {
+        let mut mp = motor_params();
+        mp.d_inductance_h = Some(0.8e-3);
+        let (dc_bus, demand) = (108.0, 2.0);
+        let drive = limited_drive(&mp, dc_bus, Some(10.0), true);
+        // The speed at which the weakening asks i_d = −6 A for the demand's current.
+        let w_e = (1000..30_000)
+            .map(f64::from)
+            .find(|&w| drive.current_reference_dq(100.0, w)[0] <= -6.0)
+            .expect("a speed that weakens the field by 6 A");
+        let [i_d, i_q] = drive.current_reference_dq(100.0, w_e);
+        assert!((i_d * i_d + i_q * i_q).sqrt() <= 10.0 * (1.0 + 1e-12), "|i| {} A", i_d.hypot(i_q));
+        assert!((i_q - (100.0 - i_d * i_d).sqrt()).abs() < 1e-9, "i_q {i_q} A beside i_d {i_d} A");
+        // A reachable demand at a speed that weakens the field (no limit): the torque is the demand.
+        let mut drive = limited_drive(&mp, dc_bus, None, true);
+        let speed = 330.0;
+        let [i_d, i_q] = drive.current_reference_dq(demand, 4.0 * speed);
+        let reluctance_share = (0.8e-3 - 1.0e-3) * i_d / 0.05;
+        assert!(reluctance_share > 0.03, "the reluctance torque would not show: {reluctance_share}, i_d {i_d} A");
+        let k_t = 1.5 * 4.0;
+        assert!((k_t * (0.05 + (0.8e-3 - 1.0e-3) * i_d) * i_q - demand).abs() < 1e-12);
+        let (_, torque, _) = settle(&mut drive, &mp, speed, demand, 50_000);
+        assert!((torque - demand).abs() < 0.01 * demand, "torque {torque} N·m vs {demand}");
     }
 }

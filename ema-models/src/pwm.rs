@@ -171,7 +171,7 @@ impl PowerDrive for PwmInverterDrive {
             let mut reference_v = dq_to_abc(v_dq, theta_e);
             if compensation_v > 0.0 {
                 // By the reference current's sign, which is smooth where the measured one chatters.
-                let i_ref = dq_to_abc(control.current_reference_dq(torque_demand_n_m), theta_e);
+                let i_ref = dq_to_abc(control.last_reference_dq(), theta_e);
                 for (v, i) in reference_v.iter_mut().zip(i_ref) {
                     if i != 0.0 {
                         *v += compensation_v * i.signum();

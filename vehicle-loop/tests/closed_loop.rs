@@ -517,6 +517,16 @@ fn check_rate_and_torque_limits(name: &str, c: &Shipped) {
     let end = start + samples[start..].iter().take_while(|s| braking(s)).count() - 1;
     assert!(end > start + (3e-3 / dt) as usize, "{name}: torque limited for only {} steps", end - start);
     let window = &samples[start..=end];
+    // The drive delivers the demand, not more: its current limit and field weakening keep the
+    // current vector reachable and its voltage is turned out at the step's mid-angle (before
+    // those, the hi-fi drive's voltage-limited current gave up to 25% more than the demand).
+    let peak = samples[reversal..=end].iter().map(|s| -s.motor_torque_n_m).fold(0.0, f64::max);
+    println!("{name}: peak braking torque {peak:.2} N·m against the {} N·m limit", chain.torque_limit_n_m);
+    assert!(
+        peak <= 1.1 * chain.torque_limit_n_m,
+        "{name}: the motor gave {peak} N·m for a {} N·m demand",
+        chain.torque_limit_n_m
+    );
     let pitch = mean(window, |s| s.pitch_rad);
     let (rotor, load) = (chain.rotor_kg_m2, chain.inertia_at_motor(pitch, chain.efficiency_back) - chain.rotor_kg_m2);
     let mean_speed = |s: &Sample| (rotor * s.speed_rad_s + load * n * s.stroke_rate_m_s) / (rotor + load);

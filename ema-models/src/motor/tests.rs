@@ -314,8 +314,9 @@ fn a_shorted_open_phase_loop_brakes_with_the_two_phase_short_circuit_torque() {
 /// ripple at 2·ω_e at least as large as the mean, nothing else. With voltage to spare
 /// (100 rad/s) the q integrator still zeroes the mean i_q error, and the torque is linear
 /// in i_q, so the mean holds the demand; where the drive's limit on the whole dq voltage
-/// binds (600 rad/s: the phase-open loop needs more of it than the healthy machine, which
-/// still holds the demand there) the mean falls. Healthy, the torque is flat.
+/// binds (600 rad/s: the phase-open loop needs more of it than the healthy machine, which still
+/// holds the demand there) the mean falls. Healthy, the torque is flat. (No field weakening:
+/// the drive would otherwise trade i_d for voltage.)
 #[test]
 fn with_a_phase_open_a_constant_torque_demand_ripples_at_twice_the_electrical_frequency() {
     use crate::foc::FieldOrientedDrive;
@@ -325,6 +326,7 @@ fn with_a_phase_open_a_constant_torque_demand_ripples_at_twice_the_electrical_fr
         level: 3,
         current_loop_bandwidth_rad_s: Some(2000.0),
         dc_bus_voltage_v: Some(270.0),
+        field_weakening: false,
         ..PdeParams::default()
     };
     let (demand, dt) = (2.0, 1e-6);

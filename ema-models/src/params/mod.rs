@@ -134,7 +134,8 @@ mod raw_for_tests {
     use super::*;
 
     impl Default for RawPdeParams {
-        /// Level 1, nothing else set; dead-time compensation on, as when read from TOML.
+        /// Level 1, nothing else set; dead-time compensation and field weakening on, as when
+        /// read from TOML.
         fn default() -> Self {
             RawPdeParams {
                 level: 1,
@@ -142,6 +143,8 @@ mod raw_for_tests {
                 current_loop_damping_ratio: None,
                 current_loop_bandwidth_rad_s: None,
                 dc_bus_voltage_v: None,
+                current_limit_a: None,
+                field_weakening: true,
                 carrier_frequency_hz: None,
                 dead_time_s: None,
                 dead_time_compensation: true,

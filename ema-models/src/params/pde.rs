@@ -38,6 +38,12 @@ pub struct FieldOrientedDriveParams {
     pub current_loop_bandwidth_rad_s: f64,
     /// DC bus voltage feeding the inverter, V.
     pub dc_bus_voltage_v: f64,
+    /// Limit on the amplitude of the dq current vector `|i_dq|` (the phase current's peak),
+    /// A; `None`: no limit. The d axis has priority (field weakening first), `i_q` gets the rest.
+    pub current_limit_a: Option<f64>,
+    /// Weaken the field (negative `i_d`) when the back-EMF leaves too little voltage for the
+    /// current asked.
+    pub field_weakening: bool,
 }
 
 /// PDE level 4: level 3's current loops, sampled once per carrier period, switching a
@@ -86,6 +92,17 @@ pub(crate) struct RawPdeParams {
     #[serde(default)]
     #[garde(range(min = 1.0, max = 1e4))]
     pub(crate) dc_bus_voltage_v: Option<f64>,
+    /// Limit on the peak phase current (the amplitude of the dq current vector), A. Levels
+    /// 3–4; absent: no limit. The torque demand is saturated before the current loops, the
+    /// d axis (field weakening) has priority and `i_q` gets what is left.
+    #[serde(default)]
+    #[garde(range(min = 0.1, max = 1e4))]
+    pub(crate) current_limit_a: Option<f64>,
+    /// Field weakening: a negative `i_d` reference when the back-EMF at speed leaves too
+    /// little of the bus voltage for the current asked. Levels 3–4.
+    #[serde(default = "default_true")]
+    #[garde(skip)]
+    pub(crate) field_weakening: bool,
     /// PWM carrier (switching) frequency, Hz; the current loops run once per carrier
     /// period. Level 4. Around the 10–20 kHz of EMA drives.
     #[serde(default)]
@@ -136,6 +153,8 @@ impl TryFrom<RawPdeParams> for PdeParams {
                         level,
                     )?,
                     dc_bus_voltage_v: required("dc_bus_voltage_v", raw.dc_bus_voltage_v, level)?,
+                    current_limit_a: raw.current_limit_a,
+                    field_weakening: raw.field_weakening,
                 };
                 if level == 3 {
                     PdeParams::L3(current_loops)
@@ -177,6 +196,9 @@ impl PdeParams {
         if let Some(loops) = self.current_loops() {
             positive("current_loop_bandwidth_rad_s", loops.current_loop_bandwidth_rad_s)?;
             positive("dc_bus_voltage_v", loops.dc_bus_voltage_v)?;
+            if let Some(limit) = loops.current_limit_a {
+                positive("current_limit_a", limit)?;
+            }
         }
         match self {
             PdeParams::L4(p) => p.validate(),
