@@ -432,4 +432,27 @@ mod tests {
         assert!(torque < 0.99 * torque3, "uncompensated torque {torque} vs {torque3}");
         assert!(ripple > 1.2 * compensated_ripple, "uncompensated i_q ripple {ripple} vs {compensated_ripple} A rms");
     }
+
+    /// Level 4 shares level 3's reference: 20 N·m asked at standstill of a 15 A limit
+    /// (K_t = 1.5·4·0.05 = 0.3 N·m/A, so 66.7 A asked) gives a mean i_q of 15 A over a
+    /// carrier period, and K_t·15 A = 4.5 N·m of mean torque.
+    #[test]
+    fn the_switched_drive_keeps_the_current_limit() {
+        let mp = motor_params(0.5, 5e-3);
+        let pde = PdeParams { current_limit_a: Some(15.0), ..drive_params(0.0) };
+        let mut drive = PwmInverterDrive::new(&pde.pwm(), &mp.machine());
+        let mut motor = PmsmDq::from_params(&mp);
+        let shaft = ShaftState { angle_rad: 0.2, speed_rad_s: 0.0 };
+        let dt = 0.25e-6;
+        let per_period = (1.0 / FC / dt).round() as usize;
+        let (mut iq, mut torque) = (Vec::new(), Vec::new());
+        for _ in 0..400 * per_period {
+            let feed = drive.step(20.0, motor.feedback(shaft), dt);
+            torque.push(motor.step(feed, shaft, dt).torque_n_m);
+            iq.push(motor.currents_dq_a()[1]);
+        }
+        let mean = |v: &[f64]| v[v.len() - per_period..].iter().sum::<f64>() / per_period as f64;
+        assert!((mean(&iq) - 15.0).abs() < 0.01 * 15.0, "mean i_q {} A", mean(&iq));
+        assert!((mean(&torque) - 4.5).abs() < 0.01 * 4.5, "mean torque {} N·m", mean(&torque));
+    }
 }
