@@ -283,6 +283,12 @@ pub struct ActuatorConfig {
     #[serde(default)]
     #[garde(skip)]
     pub cut_point: CutPoint,
+    /// The thermal network the motor's losses heat (`[actuator.thermal]` and its
+    /// `[[actuator.thermal.node]]`s); the winding node's temperature sets the winding
+    /// resistance. Absent: none.
+    #[serde(default)]
+    #[garde(skip)]
+    pub thermal: Option<ema_models::ThermalParams>,
 }
 
 impl ActuatorConfig {
@@ -308,6 +314,7 @@ impl ActuatorConfig {
             pde: self.pde.clone(),
             motor: self.motor.clone(),
             transmission: self.transmission.clone(),
+            thermal: self.thermal.clone(),
         }
     }
 }

@@ -15,6 +15,7 @@ use crate::pde::PdeModel;
 use crate::ports::{
     Coupling, DriveOutput, LoadPort, Motor, MotorLosses, PowerDrive, ShaftState, StrokeState, Transmission,
 };
+use crate::thermal::ThermalNetwork;
 use crate::transmission::TransmissionModel;
 
 /// What an actuator reports after a step.
@@ -51,6 +52,13 @@ pub struct EmaOutputs {
     pub motor_loss_w: f64,
     /// The motor's losses by name, W.
     pub motor_losses: MotorLosses,
+    /// Nodes of the thermal network (0 without one).
+    pub thermal_nodes: usize,
+    /// Each thermal node's temperature at the end of the step, °C, in the configured order
+    /// (0 beyond `thermal_nodes`).
+    pub temperatures_c: [f64; crate::thermal::MAX_THERMAL_NODES],
+    /// The winding's temperature, °C (0 without a thermal network).
+    pub winding_temperature_c: f64,
     /// A controller limit was active.
     pub limited: bool,
 }
@@ -72,6 +80,8 @@ pub struct Ema {
     faults: LineFaults,
     /// The load's inertia along the stroke the actuator was built for, kg.
     load_mass_kg: f64,
+    /// The thermal network the motor's losses heat.
+    thermal: Option<ThermalNetwork>,
 }
 
 /// What drives the actuator this step: exactly one source.
@@ -166,6 +176,7 @@ impl Ema {
             torque_enabled: true,
             faults: LineFaults::default(),
             load_mass_kg: load_mass_at_stroke_kg,
+            thermal: params.thermal.as_ref().map(ThermalNetwork::new),
         })
     }
 
@@ -209,6 +220,12 @@ impl Ema {
     /// The controller gains in use.
     pub fn gains(&self) -> CascadeGains {
         self.controller.gains()
+    }
+
+    /// The winding resistance the motor uses in the next step, Ω (its configured value
+    /// scaled by the thermal network's winding temperature; `None` for a torque source).
+    pub fn winding_resistance_ohm(&self) -> Option<f64> {
+        self.motor.resistance_ohm()
     }
 
     /// Rotor inertia, kg·m².
@@ -277,6 +294,16 @@ impl Ema {
         self.out.electrical_power_w = motor.electrical_power_w;
         self.out.motor_losses = motor.losses;
         self.out.motor_loss_w = motor.losses.total_w;
+        if let Some(net) = &mut self.thermal {
+            // The step's losses heat the network; the winding's new temperature sets the
+            // resistance of the next step.
+            net.step(&motor.losses, dt);
+            self.motor.set_resistance_factor(net.resistance_factor());
+            self.out.thermal_nodes = net.nodes();
+            self.out.temperatures_c = net.temperatures_c();
+            self.out.temperatures_c[net.nodes()..].fill(0.0);
+            self.out.winding_temperature_c = net.winding_temperature_c();
+        }
         self.out.limited = control.limited;
         self.out.transmission_loss_w = self.coupling.loss_power_w;
         self.apply_line_faults(load, dt);
@@ -387,6 +414,7 @@ mod tests {
             pde: PdeParams::L1,
             motor: MotorParams::L1(TorqueSourceParams { rotor_inertia_kg_m2: 1.5e-4 }),
             transmission: TransmissionParams::L1 { lead_m: 0.005 },
+            thermal: None,
         }
     }
 
@@ -1046,5 +1074,67 @@ mod tests {
         step_on_mass(&mut level_1, &mut load, 150.0, 0.002, 1e-5);
         assert!(level_1.outputs().motor_torque_n_m.abs() > 0.5);
         assert_eq!(level_1.outputs().motor_current_a, 0.0, "a torque source has no windings");
+    }
+
+    /// With a thermal network the winding heats under a held torque and its resistance
+    /// follows: after each step the motor's resistance is `R_ref·(1 + α·(T − T_ref))` at the
+    /// winding's new temperature, and the copper loss (which the motor forms from it) moves
+    /// with it; the temperature climbs to `T_amb + P·R_th` of the loss it carries.
+    #[test]
+    fn the_winding_resistance_follows_its_temperature() {
+        use crate::params::{HeatSource, ThermalNodeParams, ThermalParams};
+        let mut p = electric(1);
+        let r_ref = match p.motor {
+            MotorParams::L2(m) | MotorParams::L3 { machine: m, .. } => m.stator_resistance_ohm,
+            MotorParams::L1(_) => unreachable!("electric() has windings"),
+        };
+        let (alpha, r_th) = (3.93e-3, 2.0);
+        p.thermal = Some(ThermalParams {
+            ambient_temperature_c: 40.0,
+            resistance_temperature_coefficient_per_k: alpha,
+            resistance_reference_temperature_c: 20.0,
+            winding_node: "winding".into(),
+            node: vec![ThermalNodeParams {
+                name: "winding".into(),
+                capacitance_j_per_k: 0.05, // a fast node (τ = 0.1 s), so the test sees it heat
+                resistance_k_per_w: r_th,
+                to: None,
+                heated_by: vec![HeatSource::Copper],
+            }],
+        });
+        let mut ema = Ema::new(&p, 1e9).unwrap(); // a load too heavy to move
+        assert_eq!(ema.winding_resistance_ohm(), Some(r_ref), "before any step: as configured");
+        let mut load = StrokeState::default();
+        let input = EmaInput { demand: EmaDemand::MotorTorque { torque_n_m: 2.0 }, ..EmaInput::stroke(0.0) };
+        let dt = 1e-5;
+        let mut before = 40.0; // every node starts at the ambient
+        let mut settled = (0.0, 0.0); // the copper loss and winding temperature once the current is on
+        for k in 0..100_000 {
+            if k == 10_000 {
+                settled = (ema.out.motor_losses.copper_w, ema.out.winding_temperature_c);
+            }
+            step_input_on_mass(&mut ema, &mut load, 1e9, &input, dt);
+            let t = ema.out.winding_temperature_c;
+            let r = ema.winding_resistance_ohm().unwrap();
+            let expected = r_ref * (1.0 + alpha * (t - 20.0));
+            assert!((r - expected).abs() < 1e-12 * expected, "step {k}: R {r} Ω vs {expected} Ω at {t} °C");
+            assert!(t >= before - 1e-12, "the winding cooled under a held torque: {t} after {before} °C");
+            before = t;
+        }
+        let out = ema.out;
+        let steady = 40.0 + r_th * out.motor_losses.copper_w;
+        assert!(
+            (out.winding_temperature_c - steady).abs() < 1e-3 * (steady - 40.0),
+            "{} °C vs {steady}",
+            out.winding_temperature_c
+        );
+        // The same current through a hotter winding: the loss grew by the resistance's ratio.
+        let ratio = out.motor_losses.copper_w / settled.0;
+        let r_ratio = (1.0 + alpha * (out.winding_temperature_c - 20.0)) / (1.0 + alpha * (settled.1 - 20.0));
+        assert!(
+            out.winding_temperature_c > 45.0 && (ratio / r_ratio - 1.0).abs() < 1e-3,
+            "loss ×{ratio}, R ×{r_ratio}"
+        );
+        assert_eq!((out.thermal_nodes, out.temperatures_c[0]), (1, out.winding_temperature_c));
     }
 }

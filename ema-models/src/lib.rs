@@ -23,6 +23,7 @@ pub mod pde;
 pub mod ports;
 pub mod pwm;
 pub mod sensor;
+pub mod thermal;
 pub mod transmission;
 
 pub use controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
@@ -31,7 +32,8 @@ pub use motor::{MotorModel, Phase, PmsmDq};
 pub use params::{
     ranges, Backlash, Compliance, CompliantScrewParams, ControllerParams, DryFriction, EmaParams,
     FieldOrientedDriveParams, MotorLossParams, MotorParams, ParamError, PdeParams, PmsmParams, PwmDriveParams,
-    ScrewEfficiency, SecondOrderDriveParams, TorqueSourceParams, TransmissionParams, ViscousFriction,
+    ScrewEfficiency, SecondOrderDriveParams, ThermalNodeParams, ThermalParams, TorqueSourceParams, TransmissionParams,
+    ViscousFriction,
 };
 pub use pde::PdeModel;
 pub use ports::{

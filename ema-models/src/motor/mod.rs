@@ -110,6 +110,22 @@ impl MotorModel {
         }
     }
 
+    /// The winding resistance as `factor` times its configured value, from the next step
+    /// on (the thermal network's `1 + α·(T − T_ref)`). A torque source has none.
+    pub fn set_resistance_factor(&mut self, factor: f64) {
+        if let MotorModel::Dq(m) = self {
+            m.copper.resistance_ohm = m.resistance_ref_ohm * factor;
+        }
+    }
+
+    /// The winding resistance now, Ω (`None` for a torque source).
+    pub fn resistance_ohm(&self) -> Option<f64> {
+        match self {
+            MotorModel::TorqueSource(_) => None,
+            MotorModel::Dq(m) => Some(m.copper.resistance_ohm),
+        }
+    }
+
     fn inner(&self) -> &dyn Motor {
         match self {
             MotorModel::TorqueSource(m) => m,

@@ -23,6 +23,8 @@ pub struct PmsmDq {
     pub(super) pole_pairs: f64,
     /// The windings' resistance and its loss.
     pub(super) copper: CopperLoss,
+    /// The resistance as configured (at the thermal network's reference temperature), Ω.
+    pub(super) resistance_ref_ohm: f64,
     pub(super) ld_h: f64,
     pub(super) lq_h: f64,
     pub(super) flux_wb: f64,
@@ -51,6 +53,7 @@ impl PmsmDq {
             rotor_inertia_kg_m2: p.rotor_inertia_kg_m2,
             pole_pairs: f64::from(p.pole_pairs),
             copper: CopperLoss { resistance_ohm: p.stator_resistance_ohm },
+            resistance_ref_ohm: p.stator_resistance_ohm,
             ld_h: p.d_inductance_h,
             lq_h: p.q_inductance_h,
             flux_wb: p.flux_linkage_wb,

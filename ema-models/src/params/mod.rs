@@ -28,6 +28,7 @@ pub(crate) use schema_of_raw;
 mod check;
 mod motor;
 mod pde;
+mod thermal;
 mod transmission;
 
 use serde::Deserialize;
@@ -43,6 +44,7 @@ pub use pde::{
     FieldOrientedDriveParams, PdeParams, PwmDriveParams, SecondOrderDriveParams, MAX_CARRIER_HZ,
     MAX_CURRENT_LOOP_OMEGA_T, MAX_DEAD_TIME_SHARE, MIN_CARRIER_HZ,
 };
+pub use thermal::{HeatSource, ThermalNodeParams, ThermalParams};
 #[cfg(test)]
 pub(crate) use transmission::RawTransmissionParams;
 pub use transmission::{
@@ -102,6 +104,9 @@ pub struct EmaParams {
     pub motor: MotorParams,
     /// Roller screw.
     pub transmission: TransmissionParams,
+    /// The thermal network the motor's losses heat (absent: none; the winding resistance
+    /// stays at its configured value).
+    pub thermal: Option<ThermalParams>,
 }
 
 impl EmaParams {
@@ -111,6 +116,9 @@ impl EmaParams {
         self.pde.validate().map_err(|e| e.within("pde"))?;
         self.motor.validate().map_err(|e| e.within("motor"))?;
         self.transmission.validate().map_err(|e| e.within("transmission"))?;
+        if let Some(t) = &self.thermal {
+            t.validate().map_err(|e| e.within("thermal"))?;
+        }
         // Paper 5.3: PDE levels 1-2 drive only motor level 1, levels 3-4 only motor levels 2-3.
         let pde_torque_output = self.pde.level() <= 2;
         let motor_torque_input = self.motor.level() == 1;
@@ -268,6 +276,7 @@ mod tests {
             pde: pwm_drive().typed(),
             motor: MotorParams { level: 1, rotor_inertia_kg_m2: 1.5e-4, ..Default::default() }.typed(),
             transmission: TransmissionParams { level: 1, lead_m: 0.005, ..Default::default() }.typed(),
+            thermal: None,
         };
         let msg = ema.validate().unwrap_err().to_string();
         assert!(msg.contains("PDE level 4 cannot drive motor level 1"), "{msg}");

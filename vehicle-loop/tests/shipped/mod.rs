@@ -36,6 +36,9 @@ pub struct ActuatorTable {
     pub motor: MotorParams,
     /// Roller screw.
     pub transmission: TransmissionParams,
+    /// Thermal network.
+    #[serde(default)]
+    pub thermal: Option<ema_models::ThermalParams>,
 }
 
 /// A shipped configuration's physics tables.
@@ -66,6 +69,7 @@ impl Shipped {
                     pde: a.pde.clone(),
                     motor: a.motor.clone(),
                     transmission: a.transmission.clone(),
+                    thermal: a.thermal.clone(),
                 },
             })
             .collect()
