@@ -289,6 +289,11 @@ pub struct ActuatorConfig {
     #[serde(default)]
     #[garde(skip)]
     pub thermal: Option<ema_models::ThermalParams>,
+    /// The inverter's device figures (`[actuator.inverter]`) for its conduction and switching
+    /// losses (PDE 3–4). Absent: ideal switches.
+    #[serde(default)]
+    #[garde(skip)]
+    pub inverter: Option<ema_models::InverterParams>,
 }
 
 impl ActuatorConfig {
@@ -315,6 +320,7 @@ impl ActuatorConfig {
             motor: self.motor.clone(),
             transmission: self.transmission.clone(),
             thermal: self.thermal.clone(),
+            inverter: self.inverter,
         }
     }
 }

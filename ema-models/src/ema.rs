@@ -9,6 +9,7 @@
 //! matter (torque re-enabled, a fault switched) are detected here against the last input.
 
 use crate::controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
+use crate::inverter::Inverter;
 use crate::motor::{MotorModel, Phase};
 use crate::params::{EmaParams, ParamError};
 use crate::pde::PdeModel;
@@ -52,6 +53,8 @@ pub struct EmaOutputs {
     pub motor_loss_w: f64,
     /// The motor's losses by name, W.
     pub motor_losses: MotorLosses,
+    /// The inverter's conduction and switching losses, W (0 with ideal switches).
+    pub inverter_losses: crate::inverter::InverterLosses,
     /// Nodes of the thermal network (0 without one).
     pub thermal_nodes: usize,
     /// Each thermal node's temperature at the end of the step, °C, in the configured order
@@ -82,6 +85,8 @@ pub struct Ema {
     load_mass_kg: f64,
     /// The thermal network the motor's losses heat.
     thermal: Option<ThermalNetwork>,
+    /// The inverter's losses (voltage-fed drives with device figures).
+    inverter: Option<Inverter>,
 }
 
 /// What drives the actuator this step: exactly one source.
@@ -177,6 +182,11 @@ impl Ema {
             faults: LineFaults::default(),
             load_mass_kg: load_mass_at_stroke_kg,
             thermal: params.thermal.as_ref().map(ThermalNetwork::new),
+            inverter: params
+                .inverter
+                .as_ref()
+                .zip(params.pde.current_loops())
+                .map(|(inv, loops)| Inverter::new(inv, loops.dc_bus_voltage_v)),
         })
     }
 
@@ -294,10 +304,14 @@ impl Ema {
         self.out.electrical_power_w = motor.electrical_power_w;
         self.out.motor_losses = motor.losses;
         self.out.motor_loss_w = motor.losses.total_w;
+        self.out.inverter_losses = match (&self.inverter, feed) {
+            (Some(inv), DriveOutput::PhaseVoltages { volts }) => inv.losses(motor.phase_currents_a, volts),
+            _ => Default::default(),
+        };
         if let Some(net) = &mut self.thermal {
             // The step's losses heat the network; the winding's new temperature sets the
             // resistance of the next step.
-            net.step(&motor.losses, dt);
+            net.step(&motor.losses, self.out.inverter_losses.total_w, dt);
             self.motor.set_resistance_factor(net.resistance_factor());
             self.out.thermal_nodes = net.nodes();
             self.out.temperatures_c = net.temperatures_c();
@@ -415,6 +429,7 @@ mod tests {
             motor: MotorParams::L1(TorqueSourceParams { rotor_inertia_kg_m2: 1.5e-4 }),
             transmission: TransmissionParams::L1 { lead_m: 0.005 },
             thermal: None,
+            inverter: None,
         }
     }
 
@@ -1136,5 +1151,80 @@ mod tests {
             "loss ×{ratio}, R ×{r_ratio}"
         );
         assert_eq!((out.thermal_nodes, out.temperatures_c[0]), (1, out.winding_temperature_c));
+    }
+
+    /// An inverter node heated by the inverter's losses: at standstill under a held torque
+    /// the phase currents are constant and the legs sit near half duty (`v = R·i` is a few
+    /// volts of 270), so each leg's loss is `½(V_T + V_D)|i| + ½(r_T + r_D)i²` plus
+    /// `f_sw·E·(|i|/I_ref)·(V_dc/V_ref)`, the sum to within the duty's offset; the node
+    /// settles at `T_amb + R_th·P`.
+    #[test]
+    fn the_inverter_heats_its_node() {
+        use crate::params::{HeatSource, InverterParams, ThermalNodeParams, ThermalParams};
+        let mut p = electric(1);
+        let inv = InverterParams {
+            igbt_threshold_v: 0.9,
+            igbt_resistance_ohm: 0.012,
+            diode_threshold_v: 0.8,
+            diode_resistance_ohm: 0.009,
+            switching_energy_j: 4.0e-3,
+            recovery_energy_j: 1.2e-3,
+            reference_voltage_v: 300.0,
+            reference_current_a: 100.0,
+            switching_frequency_hz: 20e3,
+        };
+        p.inverter = Some(inv);
+        p.thermal = Some(ThermalParams {
+            ambient_temperature_c: 40.0,
+            resistance_temperature_coefficient_per_k: 0.0,
+            resistance_reference_temperature_c: 20.0,
+            winding_node: "winding".into(),
+            node: vec![
+                ThermalNodeParams {
+                    name: "winding".into(),
+                    capacitance_j_per_k: 1.0,
+                    resistance_k_per_w: 1.0,
+                    to: None,
+                    heated_by: vec![HeatSource::Copper],
+                },
+                ThermalNodeParams {
+                    name: "inverter".into(),
+                    capacitance_j_per_k: 0.02,
+                    resistance_k_per_w: 0.5,
+                    to: None,
+                    heated_by: vec![HeatSource::Inverter],
+                },
+            ],
+        });
+        let mut ema = Ema::new(&p, 1e9).unwrap();
+        let mut load = StrokeState::default();
+        let input = EmaInput { demand: EmaDemand::MotorTorque { torque_n_m: 3.0 }, ..EmaInput::stroke(0.0) };
+        let mut spread = (f64::MAX, f64::MIN);
+        for k in 0..200_000 {
+            step_input_on_mass(&mut ema, &mut load, 1e9, &input, 1e-5);
+            if k >= 190_000 {
+                let w = ema.out.inverter_losses.total_w;
+                spread = (spread.0.min(w), spread.1.max(w));
+            }
+        }
+        let out = ema.out;
+        let i = out.phase_currents_a;
+        let per_amp_sw =
+            inv.switching_frequency_hz * (inv.switching_energy_j + inv.recovery_energy_j) / 100.0 * (270.0 / 300.0);
+        let by_hand: f64 =
+            i.iter().map(|&x| 0.5 * (0.9 + 0.8) * x.abs() + 0.5 * (0.012 + 0.009) * x * x + per_amp_sw * x.abs()).sum();
+        let p_inv = out.inverter_losses.total_w;
+        // The legs are off half duty by v/V_dc ≈ R·i/270: ~1% of the conduction difference.
+        assert!((p_inv / by_hand - 1.0).abs() < 2e-3, "{p_inv} W vs {by_hand} W by hand");
+        // The node (τ = 10 ms) follows the loss of the last 0.1 s, which still drifts by 0.2%.
+        let t_inv = out.temperatures_c[1];
+        assert!(
+            40.0 + 0.5 * spread.0 - 1e-9 <= t_inv && t_inv <= 40.0 + 0.5 * spread.1 + 1e-9,
+            "{t_inv} °C outside T_amb + R·P for P in {spread:?} W"
+        );
+        // An inverter needs a voltage-fed drive, and with PDE 4 the carrier's frequency.
+        let mut torque_fed = params();
+        torque_fed.inverter = Some(inv);
+        assert!(torque_fed.validate().unwrap_err().to_string().contains("voltage-fed"));
     }
 }

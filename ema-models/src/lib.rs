@@ -17,6 +17,7 @@ pub mod controller;
 pub mod dq;
 pub mod ema;
 pub mod foc;
+pub mod inverter;
 pub mod motor;
 pub mod params;
 pub mod pde;
@@ -31,9 +32,9 @@ pub use ema::{Ema, EmaDemand, EmaInput, EmaOutputs, LineFaults};
 pub use motor::{MotorModel, Phase, PmsmDq};
 pub use params::{
     ranges, Backlash, Compliance, CompliantScrewParams, ControllerParams, DryFriction, EmaParams,
-    FieldOrientedDriveParams, MotorLossParams, MotorParams, ParamError, PdeParams, PmsmParams, PwmDriveParams,
-    ScrewEfficiency, SecondOrderDriveParams, ThermalNodeParams, ThermalParams, TorqueSourceParams, TransmissionParams,
-    ViscousFriction,
+    FieldOrientedDriveParams, InverterParams, MotorLossParams, MotorParams, ParamError, PdeParams, PmsmParams,
+    PwmDriveParams, ScrewEfficiency, SecondOrderDriveParams, ThermalNodeParams, ThermalParams, TorqueSourceParams,
+    TransmissionParams, ViscousFriction,
 };
 pub use pde::PdeModel;
 pub use ports::{

@@ -16,13 +16,14 @@
 pub use crate::params::{HeatSource, ThermalNodeParams, ThermalParams};
 use crate::ports::MotorLosses;
 
-/// A loss's power in a step's losses, W.
-fn power_w(source: HeatSource, l: &MotorLosses) -> f64 {
+/// A loss's power in a step's losses (the motor's, the inverter's), W.
+fn power_w(source: HeatSource, l: &MotorLosses, inverter_w: f64) -> f64 {
     match source {
         HeatSource::Copper => l.copper_w,
         HeatSource::Core => l.core_w,
         HeatSource::Friction => l.friction_w,
         HeatSource::Magnet => l.magnet_w,
+        HeatSource::Inverter => inverter_w,
     }
 }
 
@@ -41,7 +42,7 @@ pub struct ThermalNetwork {
     reference_c: f64,
     winding: usize,
     /// The node each loss of [`HeatSource::ALL`] heats.
-    heats: [Option<usize>; 4],
+    heats: [Option<usize>; 5],
     capacitance: Vector,
     /// Resistance of each node to its parent (or the ambient), K/W, and the parent.
     resistance: Vector,
@@ -111,14 +112,14 @@ impl ThermalNetwork {
         }
     }
 
-    /// One step of `dt` with the losses held over it.
-    pub fn step(&mut self, losses: &MotorLosses, dt: f64) {
+    /// One step of `dt` with the motor's and the inverter's losses held over it.
+    pub fn step(&mut self, losses: &MotorLosses, inverter_w: f64, dt: f64) {
         if !(dt > 0.0 && dt.is_finite()) {
             return;
         }
         let mut p = [0.0; MAX_THERMAL_NODES];
         for (source, node) in HeatSource::ALL.iter().zip(self.heats) {
-            let w = power_w(*source, losses);
+            let w = power_w(*source, losses, inverter_w);
             if let (Some(i), true) = (node, w.is_finite()) {
                 p[i] += w;
             }
@@ -301,7 +302,7 @@ mod tests {
             let mut net = ThermalNetwork::new(&p_net);
             let steps = (60.0 / dt).round() as usize;
             for k in 1..=steps {
-                net.step(&copper(p), dt);
+                net.step(&copper(p), 0.0, dt);
                 let t = k as f64 * dt;
                 let expected = p * r * (1.0 - (-t / (r * c)).exp());
                 let got = net.winding_temperature_c() - 20.0;
@@ -333,14 +334,14 @@ mod tests {
         let a1 = -steady - a2;
         let dt = 0.05;
         for step in 1..=40_000 {
-            net.step(&copper(p), dt);
+            net.step(&copper(p), 0.0, dt);
             let t = step as f64 * dt;
             let expected = steady + a1 * (s1 * t).exp() + a2 * (s2 * t).exp();
             let got = net.temperatures_c()[0] - 20.0;
             assert!((got - expected).abs() < 1e-9 * steady, "t {t}: {got} vs {expected}");
         }
         for _ in 0..200 {
-            net.step(&copper(p), 100.0); // exact at any step: on to the steady state
+            net.step(&copper(p), 0.0, 100.0); // exact at any step: on to the steady state
         }
         let [tw, th, ..] = net.temperatures_c();
         assert!((tw - 20.0 - steady).abs() < 1e-6 * steady && (th - 20.0 - p * rh).abs() < 1e-6 * p * rh);
@@ -366,7 +367,7 @@ mod tests {
             let losses =
                 MotorLosses { copper_w: w, core_w: 10.0, friction_w: 5.0, magnet_w: 2.0, ..Default::default() };
             let before = net.to_ambient_w();
-            net.step(&losses, dt);
+            net.step(&losses, 0.0, dt);
             heat_in += net.heating_w() * dt;
             shed += 0.5 * (before + net.to_ambient_w()) * dt; // trapezoid
         }

@@ -26,6 +26,7 @@ macro_rules! schema_of_raw {
 pub(crate) use schema_of_raw;
 
 mod check;
+mod inverter;
 mod motor;
 mod pde;
 mod thermal;
@@ -35,6 +36,7 @@ use serde::Deserialize;
 
 use check::positive;
 pub use check::{ranges, ParamError};
+pub use inverter::InverterParams;
 #[cfg(test)]
 pub(crate) use motor::RawMotorParams;
 pub use motor::{MotorLossParams, MotorParams, PmsmParams, TorqueSourceParams};
@@ -107,6 +109,9 @@ pub struct EmaParams {
     /// The thermal network the motor's losses heat (absent: none; the winding resistance
     /// stays at its configured value).
     pub thermal: Option<ThermalParams>,
+    /// The inverter's device figures, for its conduction and switching losses (PDE 3–4;
+    /// absent: ideal switches).
+    pub inverter: Option<InverterParams>,
 }
 
 impl EmaParams {
@@ -118,6 +123,23 @@ impl EmaParams {
         self.transmission.validate().map_err(|e| e.within("transmission"))?;
         if let Some(t) = &self.thermal {
             t.validate().map_err(|e| e.within("thermal"))?;
+        }
+        if let Some(inv) = &self.inverter {
+            inv.validate().map_err(|e| e.within("inverter"))?;
+            match &self.pde {
+                PdeParams::L4(p)
+                    if (inv.switching_frequency_hz - p.carrier_frequency_hz).abs() > 1e-9 * p.carrier_frequency_hz =>
+                {
+                    return Err(ParamError::new(
+                        "inverter.switching_frequency_hz",
+                        format!("must be the carrier's {} Hz with PDE level 4", p.carrier_frequency_hz),
+                    ));
+                }
+                PdeParams::L1 | PdeParams::L2(_) => {
+                    return Err(ParamError::new("inverter", "needs a voltage-fed drive (PDE level 3 or 4)"));
+                }
+                _ => {}
+            }
         }
         // Paper 5.3: PDE levels 1-2 drive only motor level 1, levels 3-4 only motor levels 2-3.
         let pde_torque_output = self.pde.level() <= 2;
@@ -277,6 +299,7 @@ mod tests {
             motor: MotorParams { level: 1, rotor_inertia_kg_m2: 1.5e-4, ..Default::default() }.typed(),
             transmission: TransmissionParams { level: 1, lead_m: 0.005, ..Default::default() }.typed(),
             thermal: None,
+            inverter: None,
         };
         let msg = ema.validate().unwrap_err().to_string();
         assert!(msg.contains("PDE level 4 cannot drive motor level 1"), "{msg}");

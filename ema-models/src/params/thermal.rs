@@ -18,11 +18,14 @@ pub enum HeatSource {
     Friction,
     /// The permanent magnets' loss (motor level 3).
     Magnet,
+    /// The inverter's conduction and switching losses (`[actuator.inverter]`).
+    Inverter,
 }
 
 impl HeatSource {
     /// Every loss, in a fixed order.
-    pub const ALL: [HeatSource; 4] = [HeatSource::Copper, HeatSource::Core, HeatSource::Friction, HeatSource::Magnet];
+    pub const ALL: [HeatSource; 5] =
+        [HeatSource::Copper, HeatSource::Core, HeatSource::Friction, HeatSource::Magnet, HeatSource::Inverter];
 }
 
 /// `[[actuator.thermal.node]]`: one lumped node.

@@ -39,6 +39,9 @@ pub struct ActuatorTable {
     /// Thermal network.
     #[serde(default)]
     pub thermal: Option<ema_models::ThermalParams>,
+    /// Inverter losses.
+    #[serde(default)]
+    pub inverter: Option<ema_models::InverterParams>,
 }
 
 /// A shipped configuration's physics tables.
@@ -70,6 +73,7 @@ impl Shipped {
                     motor: a.motor.clone(),
                     transmission: a.transmission.clone(),
                     thermal: a.thermal.clone(),
+                    inverter: a.inverter,
                 },
             })
             .collect()
