@@ -12,7 +12,7 @@ use crate::faults::{ActuatorModels, FaultSet};
 use crate::mapping::{MappedProtocol, MappingContext, MappingFile};
 use crate::protocol::{Protocol, ProtocolError, ReferenceProtocol};
 use crate::sensors::{ActuatorSensors, VehicleSensors};
-use crate::signals::{ALTIMETER_CSV_COLUMNS, CSV_COLUMNS, IMU_CSV_COLUMNS, VEHICLE_CSV_COLUMNS};
+use crate::signals::{landing_csv_columns, ALTIMETER_CSV_COLUMNS, CSV_COLUMNS, IMU_CSV_COLUMNS, VEHICLE_CSV_COLUMNS};
 use crate::system::{BenchParts, TvcBench};
 use crate::watchdog::Watchdog;
 
@@ -29,6 +29,19 @@ pub enum BuildError {
         path: String,
         /// Why.
         source: ProtocolError,
+    },
+    /// More `signals.csv` columns than a log record holds: refused rather than cut short.
+    #[error(
+        "{config}: the configuration makes {count} signals.csv columns, more than the {max} a log record holds \
+         (hil_core::log::MAX_SIGNALS)"
+    )]
+    TooManySignals {
+        /// The configuration's name.
+        config: String,
+        /// Columns it makes.
+        count: usize,
+        /// The most a record holds.
+        max: usize,
     },
 }
 
@@ -85,6 +98,23 @@ pub fn build_bench(config: &BenchConfig, inputs: BuildInputs) -> Result<TvcBench
     let imu_modelled = c.vehicle.as_ref().is_some_and(|v| v.imu.is_some()) || (c.vehicle.is_some() && imu_faults);
     let imu_columns = if imu_modelled { &IMU_CSV_COLUMNS[..] } else { &[][..] };
     let altimeter_columns = if has_altimeter { &ALTIMETER_CSV_COLUMNS[..] } else { &[][..] };
+    // The landing's columns when the vehicle has legs or a ground.
+    let landing_columns = match c.vehicle.as_ref() {
+        Some(v) if v.legs.is_some() || v.ground.is_some() => landing_csv_columns(
+            v.legs.as_ref().map_or(0, |l| l.leg.len()),
+            v.rcs.as_ref().map_or(0, |r| r.thruster.len()),
+        ),
+        _ => Vec::new(),
+    };
+    let signal_columns: Vec<String> = CSV_COLUMNS
+        .iter()
+        .chain(vehicle_columns)
+        .chain(imu_columns)
+        .chain(altimeter_columns)
+        .map(|s| s.to_string())
+        .chain(landing_columns)
+        .collect();
+    check_signal_count(inputs.config_name, signal_columns.len())?;
     Ok(TvcBench::new(BenchParts {
         protocol,
         mechanics,
@@ -97,14 +127,18 @@ pub fn build_bench(config: &BenchConfig, inputs: BuildInputs) -> Result<TvcBench
         watchdog: c.watchdog.as_ref().map(|w| Watchdog::new(w, c.loop_.period_s, cut_points)),
         faults,
         send_loop_status: inputs.send_loop_status,
-        signal_columns: CSV_COLUMNS
-            .iter()
-            .chain(vehicle_columns)
-            .chain(imu_columns)
-            .chain(altimeter_columns)
-            .map(|s| s.to_string())
-            .collect(),
+        signal_columns,
     }))
+}
+
+/// `count` signals.csv columns fit a log record ([`hil_core::log::MAX_SIGNALS`]), or the
+/// configuration is refused: the runner would otherwise log only the first ones.
+pub fn check_signal_count(config: &str, count: usize) -> Result<(), BuildError> {
+    let max = hil_core::log::MAX_SIGNALS;
+    if count > max {
+        return Err(BuildError::TooManySignals { config: config.to_string(), count, max });
+    }
+    Ok(())
 }
 
 /// The protocol binding: the reference protocol's names in the DBC, or the configured mapping.

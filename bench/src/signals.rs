@@ -15,8 +15,10 @@
 
 use ema_models::EmaOutputs;
 use hil_core::LoopStatus;
+use vehicle_loop::legs::MAX_LEGS;
+use vehicle_loop::rcs::MAX_RCS;
 use vehicle_loop::sensors::{AltimeterReading, ImuReading};
-use vehicle_loop::vehicle::VehicleOutputs;
+use vehicle_loop::vehicle::{LegTelemetry, VehicleCommand, VehicleOutputs};
 
 /// What each actuator's sensors read this cycle (the stroke transducer; a board's resolver,
 /// speed, phase-current and load sensors), SI units.
@@ -81,6 +83,10 @@ pub struct Snapshot {
     pub vehicle: Option<VehicleOutputs>,
     /// What the vehicle's GNC sensors read (zero without a vehicle).
     pub gnc: GncMeasurements,
+    /// The flight computer's vehicle command in force (engine, legs, RCS: `TVC_VEHICLE_CMD`),
+    /// as received (a non-finite throttle as 0); what the vehicle made of it is in
+    /// `vehicle.landing`.
+    pub vehicle_cmd: VehicleCommand,
     /// The loop's health (realtime runs only; absent when stepped, so frames stay identical).
     pub loop_status: Option<LoopStatus>,
 }
@@ -201,6 +207,54 @@ const GNC: [(&str, Kind, Global); 14] = [
     ("vehicle.altimeter_meas_valid", Kind::Measured, |s| f64::from(u8::from(s.gnc.altimeter.valid))),
 ];
 
+/// The landing part of the vehicle (legs, ground, commanded engine, RCS; 0 without them) and
+/// the vehicle command in force.
+const LANDING: [(&str, Kind, Global); 12] = [
+    ("vehicle.height_above_ground_m", Kind::True, |s| vehicle(s, |v| v.landing.height_above_ground_m)),
+    ("vehicle.clearance_m", Kind::True, |s| vehicle(s, |v| v.landing.clearance_m)),
+    ("vehicle.contacts_touching", Kind::True, |s| vehicle(s, |v| v.landing.contacts_touching as f64)),
+    ("vehicle.touchdown", Kind::True, |s| vehicle(s, |v| flag(v.landing.touchdown))),
+    ("vehicle.touchdown_time_s", Kind::True, |s| vehicle(s, |v| v.landing.touchdown_time_s)),
+    ("vehicle.engine_on", Kind::True, |s| vehicle(s, |v| flag(v.landing.engine_on))),
+    ("vehicle.throttle_target", Kind::True, |s| vehicle(s, |v| v.landing.throttle_target)),
+    // Bit n-1 is thruster n.
+    ("vehicle.rcs_firing_bits", Kind::True, |s| vehicle(s, |v| bits(&v.landing.rcs_firing))),
+    ("vehicle.rcs_propellant_kg", Kind::True, |s| vehicle(s, |v| v.landing.rcs_propellant_kg)),
+    ("vehicle.throttle_cmd", Kind::Command, |s| s.vehicle_cmd.throttle),
+    ("vehicle.engine_on_cmd", Kind::Command, |s| flag(s.vehicle_cmd.engine_on)),
+    ("vehicle.legs_deploy_cmd", Kind::Command, |s| flag(s.vehicle_cmd.legs_deploy)),
+];
+
+/// Each leg's signals, named `vehicle.leg<N>_<name>` for N = 1 ..= [`MAX_LEGS`] (0 for a leg
+/// the vehicle does not have).
+const PER_LEG: [(&str, PerEma); 7] = [
+    ("lambda_rad", |s, k| leg(s, k, |l| l.lambda_rad)),
+    ("lambda_deg", |s, k| leg(s, k, |l| l.lambda_rad.to_degrees())),
+    ("lambda_rate_rad_s", |s, k| leg(s, k, |l| l.lambda_rate_rad_s)),
+    ("latched", |s, k| leg(s, k, |l| flag(l.latched))),
+    ("contact", |s, k| leg(s, k, |l| flag(l.contact))),
+    ("tip_height_m", |s, k| leg(s, k, |l| l.tip_height_m)),
+    ("load_n", |s, k| leg(s, k, |l| l.load_n)),
+];
+
+/// Each RCS thruster's signals, named `vehicle.rcs<N>_<name>` for N = 1 ..= [`MAX_RCS`].
+const PER_RCS: [(&str, Kind, PerEma); 2] = [
+    ("firing", Kind::True, |s, k| vehicle(s, |v| flag(v.landing.rcs_firing[k]))),
+    ("cmd", Kind::Command, |s, k| flag(s.vehicle_cmd.rcs_on[k])),
+];
+
+fn flag(b: bool) -> f64 {
+    f64::from(u8::from(b))
+}
+
+fn bits(on: &[bool; MAX_RCS]) -> f64 {
+    on.iter().enumerate().filter(|(_, b)| **b).map(|(n, _)| f64::from(1u32 << n)).sum()
+}
+
+fn leg(s: &Snapshot, k: usize, get: impl Fn(&LegTelemetry) -> f64) -> f64 {
+    s.vehicle.as_ref().filter(|v| k < v.landing.leg_count).map_or(0.0, |v| get(&v.landing.legs[k]))
+}
+
 fn vehicle(s: &Snapshot, get: impl Fn(&VehicleOutputs) -> f64) -> f64 {
     s.vehicle.as_ref().map_or(0.0, get)
 }
@@ -283,6 +337,40 @@ pub const IMU_CSV_COLUMNS: [&str; 8] = [
 pub const ALTIMETER_CSV_COLUMNS: [&str; 3] =
     ["vehicle.altimeter_height_true_m", "vehicle.altimeter_height_meas_m", "vehicle.altimeter_meas_valid"];
 
+/// The columns `signals.csv` adds when the vehicle has legs or a ground (the landing): per leg
+/// the vehicle has, then the landing state, per RCS thruster, and the vehicle command.
+pub fn landing_csv_columns(legs: usize, thrusters: usize) -> Vec<String> {
+    let mut out = Vec::new();
+    for n in 1..=legs.min(MAX_LEGS) {
+        for q in ["lambda_deg", "latched", "contact", "tip_height_m", "load_n"] {
+            out.push(format!("vehicle.leg{n}_{q}"));
+        }
+    }
+    for name in [
+        "vehicle.height_above_ground_m",
+        "vehicle.clearance_m",
+        "vehicle.contacts_touching",
+        "vehicle.touchdown",
+        "vehicle.engine_on",
+        "vehicle.throttle_target",
+        "vehicle.rcs_propellant_kg",
+    ] {
+        out.push(name.to_string());
+    }
+    out.extend((1..=thrusters.min(MAX_RCS)).map(|n| format!("vehicle.rcs{n}_firing")));
+    out.extend(["vehicle.throttle_cmd", "vehicle.engine_on_cmd", "vehicle.legs_deploy_cmd"].map(String::from));
+    out
+}
+
+/// `vehicle.leg<N>_<rest>` or `vehicle.rcs<N>_<rest>`: the index N − 1 (N from 1 to `max`)
+/// and the rest.
+fn indexed<'a>(name: &'a str, prefix: &str, max: usize) -> Option<(usize, &'a str)> {
+    let (digits, rest) = name.strip_prefix(prefix)?.split_once('_')?;
+    let n: usize = digits.parse().ok()?;
+    // One spelling per signal: `leg1`, not `leg01` or `leg+1`.
+    ((1..=max).contains(&n) && n.to_string() == digits).then_some((n - 1, rest))
+}
+
 /// A catalogue signal resolved once: reading it is one call, no lookup.
 #[derive(Clone, Copy)]
 pub struct SignalRef {
@@ -294,6 +382,7 @@ pub struct SignalRef {
 #[derive(Clone, Copy)]
 enum Getter {
     Global(Global),
+    /// A signal of one of several like parts: an actuator, a leg, an RCS thruster.
     Ema(PerEma, usize),
 }
 
@@ -312,8 +401,16 @@ impl SignalRef {
         if let Some((_, get)) = VEHICLE.iter().find(|(n, _)| *n == name) {
             return Some(SignalRef { get: Getter::Global(*get), kind: Kind::True, vehicle: true });
         }
-        if let Some((_, kind, get)) = GNC.iter().find(|(n, _, _)| *n == name) {
+        if let Some((_, kind, get)) = GNC.iter().chain(&LANDING).find(|(n, _, _)| *n == name) {
             return Some(SignalRef { get: Getter::Global(*get), kind: *kind, vehicle: true });
+        }
+        if let Some((k, q)) = indexed(name, "vehicle.leg", MAX_LEGS) {
+            let (_, get) = PER_LEG.iter().find(|(n, _)| *n == q)?;
+            return Some(SignalRef { get: Getter::Ema(*get, k), kind: Kind::True, vehicle: true });
+        }
+        if let Some((k, q)) = indexed(name, "vehicle.rcs", MAX_RCS) {
+            let (_, kind, get) = PER_RCS.iter().find(|(n, _, _)| *n == q)?;
+            return Some(SignalRef { get: Getter::Ema(*get, k), kind: *kind, vehicle: true });
         }
         let (ema, quantity) = name.split_once('.')?;
         let k = match ema {
@@ -352,7 +449,13 @@ pub fn names() -> Vec<String> {
         names.extend(PER_EMA.iter().map(|(q, _, _)| format!("ema{k}.{q}")));
     }
     names.extend(VEHICLE.iter().map(|(n, _)| n.to_string()));
-    names.extend(GNC.iter().map(|(n, _, _)| n.to_string()));
+    names.extend(GNC.iter().chain(&LANDING).map(|(n, _, _)| n.to_string()));
+    for n in 1..=MAX_LEGS {
+        names.extend(PER_LEG.iter().map(|(q, _)| format!("vehicle.leg{n}_{q}")));
+    }
+    for n in 1..=MAX_RCS {
+        names.extend(PER_RCS.iter().map(|(q, _, _)| format!("vehicle.rcs{n}_{q}")));
+    }
     names
 }
 

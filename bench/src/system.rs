@@ -16,6 +16,7 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use vehicle_loop::gimbal::{angles_from_strokes, strokes_from_angles};
 use vehicle_loop::mechanics::Mechanics;
+use vehicle_loop::vehicle::{LandingOutputs, VehicleCommand};
 
 use crate::config::{CutPoint, SafeAction};
 use crate::faults::{FaultSet, GncFaults, SensorFault};
@@ -35,6 +36,34 @@ pub struct Tracking {
     pub yaw_rms_deg: f64,
     /// Largest yaw error, deg.
     pub yaw_max_deg: f64,
+}
+
+/// What the landing did over a run (with a vehicle that has legs or a ground), gathered per
+/// cycle without allocating.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LandingStats {
+    /// The largest normal load on any leg tip, N.
+    pub max_tip_load_n: f64,
+    /// The vertical velocity of the gimbal point (world x, up) at the end of the last cycle
+    /// before the first touch, m/s; `None` before a touchdown.
+    pub touchdown_vertical_velocity_m_s: Option<f64>,
+    /// Vehicle commands whose throttle lay outside the engine's range (or was not finite) and
+    /// was clamped.
+    pub throttle_clamped: u64,
+    /// The vertical velocity at the end of the previous cycle, m/s.
+    last_vertical_velocity_m_s: f64,
+}
+
+impl LandingStats {
+    fn observe(&mut self, landing: &LandingOutputs, vertical_velocity_m_s: f64) {
+        for leg in &landing.legs[..landing.leg_count.min(landing.legs.len())] {
+            self.max_tip_load_n = self.max_tip_load_n.max(leg.load_n);
+        }
+        if landing.touchdown && self.touchdown_vertical_velocity_m_s.is_none() {
+            self.touchdown_vertical_velocity_m_s = Some(self.last_vertical_velocity_m_s);
+        }
+        self.last_vertical_velocity_m_s = vertical_velocity_m_s;
+    }
 }
 
 /// Everything a bench is made of, built by [`crate::build::build_bench`] from the
@@ -95,6 +124,10 @@ pub struct TvcBench {
     /// Board demands that came while the watchdog held a hold or neutral safe state: the
     /// latest per actuator, applied when it recovers.
     held_demands: [Option<Inbound>; 2],
+    /// The flight computer's vehicle command in force (from the vehicle's initial state until
+    /// the first), and what the landing did.
+    vehicle_cmd: VehicleCommand,
+    landing: LandingStats,
     error_sq_sum: Vector2<f64>,
     error_max: Vector2<f64>,
     cycles: u64,
@@ -115,7 +148,20 @@ impl TvcBench {
             .iter()
             .map(|name| SignalRef::find(name).unwrap_or_else(|| panic!("`{name}` is not in the signal catalogue")))
             .collect();
+        // Until the flight computer's first vehicle command the vehicle keeps its initial
+        // state: a frame that carries only some parts (a user protocol) changes only those.
+        let vehicle_cmd = parts.mechanics.vehicle().map_or_else(VehicleCommand::default, |v| {
+            let l = v.outputs().landing;
+            VehicleCommand {
+                engine_on: l.engine_on,
+                throttle: l.throttle_target,
+                legs_deploy: false,
+                rcs_on: l.rcs_firing,
+            }
+        });
         TvcBench {
+            vehicle_cmd,
+            landing: LandingStats::default(),
             substep_s: parts.period_s / f64::from(parts.substeps),
             protocol: parts.protocol,
             mechanics: parts.mechanics,
@@ -172,6 +218,29 @@ impl TvcBench {
         self.stroke_cmd_m = strokes_from_angles(self.mechanics.geometry(), q);
     }
 
+    /// What the landing did so far, and the throttle commands clamped.
+    pub fn landing(&self) -> LandingStats {
+        self.landing
+    }
+
+    /// The vehicle command in force.
+    pub fn vehicle_command(&self) -> VehicleCommand {
+        self.vehicle_cmd
+    }
+
+    /// A vehicle command: the parts the frame carries replace those in force; the vehicle
+    /// clamps the throttle into its engine's range, and a clamp is counted. A non-finite
+    /// throttle is kept as 0 in the command in force (the engine was told, and clamped it).
+    fn command_vehicle(&mut self, command: VehicleCommand, fields: crate::protocol::VehicleFields) {
+        let merged = fields.merge(&self.vehicle_cmd, &command);
+        let outcome = self.mechanics.command(&merged);
+        if outcome.throttle_clamped {
+            self.landing.throttle_clamped += 1;
+        }
+        self.vehicle_cmd =
+            VehicleCommand { throttle: if merged.throttle.is_finite() { merged.throttle } else { 0.0 }, ..merged };
+    }
+
     /// Deflection recovered from the measured strokes, deg.
     pub fn measured_deg(&self) -> Vector2<f64> {
         Vector2::from(self.snapshot.gimbal_meas_deg)
@@ -201,7 +270,7 @@ impl TvcBench {
             Inbound::PhaseVoltageDemand { actuator, volts_abc } => {
                 (actuator, CutPoint::DriveVoltage, EmaDemand::VoltageAbc { volts_abc })
             }
-            Inbound::Command(_) | Inbound::Fault { .. } => return None,
+            Inbound::Command(_) | Inbound::Fault { .. } | Inbound::Vehicle { .. } => return None,
         };
         (self.cut_points.get(k) == Some(&cut)).then_some((k, demand))
     }
@@ -229,6 +298,7 @@ impl TvcBench {
                     w.saw(WatchedPeer::FlightComputer);
                 }
             }
+            Inbound::Vehicle { command, fields } => self.command_vehicle(command, fields),
             Inbound::Fault { index, active } => {
                 // An index beyond the scenario is ignored (counted as a fault command only).
                 if let Some(f) = self.faults.as_mut() {
@@ -309,6 +379,7 @@ impl TvcBench {
             watchdog_tripped: self.watchdog.as_ref().is_some_and(Watchdog::tripped),
             vehicle,
             gnc,
+            vehicle_cmd: self.vehicle_cmd,
             loop_status: None,
         }
     }
@@ -344,6 +415,9 @@ impl BenchSystem for TvcBench {
             self.mechanics.step(&inputs, self.substep_s);
         }
         self.snapshot = self.take_snapshot(cycle, sensor);
+        if let Some(v) = self.snapshot.vehicle.as_ref() {
+            self.landing.observe(&v.landing, v.velocity_w_m_s[0]);
+        }
         let error = Vector2::new(self.command.pitch_deg, self.command.yaw_deg) - self.measured_deg();
         self.error_sq_sum += error.component_mul(&error);
         self.error_max = self.error_max.sup(&error.abs());

@@ -21,8 +21,10 @@ use can_protocol::{CanId, Database, Frame};
 use crate::timing::CycleTiming;
 
 /// Most signals one system can log per cycle (the bench's largest set: 44 with a vehicle, 55
-/// with its IMU and altimeter modelled).
-pub const MAX_SIGNALS: usize = 64;
+/// with its IMU and altimeter modelled, 88 for the landing vehicle with four legs and four
+/// RCS thrusters). A record is then about 1 KiB; the bench refuses a configuration with more
+/// columns at build time (`bench::build::BuildError::TooManySignals`).
+pub const MAX_SIGNALS: usize = 128;
 
 /// One record for the writer. Fixed size on purpose (no boxing: the loop must not allocate).
 #[derive(Clone, Copy, Debug)]

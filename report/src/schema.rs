@@ -146,6 +146,12 @@ pub struct RxRecord {
     pub fault_cmds: Option<u64>,
     /// EMA*_DEMAND and EMA*_VOLTAGE frames accepted.
     pub demand_accepted: Option<u64>,
+    /// Vehicle commands (TVC_VEHICLE_CMD) accepted.
+    #[serde(default)]
+    pub vehicle_cmd_accepted: Option<u64>,
+    /// Vehicle commands dropped by their E2E check (also in `bad_crc`/`bad_counter`).
+    #[serde(default)]
+    pub vehicle_cmd_e2e_errors: Option<u64>,
     /// Frames the backend discarded (remote, error, malformed).
     pub discarded: Option<u64>,
     /// Frames the kernel dropped before the loop read them.
@@ -319,6 +325,45 @@ pub struct VehicleRecord {
     pub stand_force_body_n: [f64; 3],
     /// Moment the stand exerts about the gimbal point, body axes, N·m.
     pub stand_moment_body_n_m: [f64; 3],
+    /// The landing (a vehicle with legs or a ground; absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub landing: Option<LandingRecord>,
+}
+
+/// `vehicle.landing` of summary.json: what the landing did, and where it ended.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LandingRecord {
+    /// A contact point has touched the ground.
+    pub touchdown: bool,
+    /// Model time of the first touch, s (`None` without one).
+    pub touchdown_time_s: Option<f64>,
+    /// Vertical velocity of the gimbal point (world x, up) at the end of the last cycle
+    /// before the first touch, m/s (negative: descending).
+    pub touchdown_vertical_velocity_m_s: Option<f64>,
+    /// Legs the vehicle has.
+    pub legs: usize,
+    /// Legs latched at the end.
+    pub legs_latched: usize,
+    /// Legs whose tip touches the ground at the end.
+    pub legs_in_contact: usize,
+    /// Contact points touching at the end (tips and `[[vehicle.contact]]` points).
+    pub contacts_touching: usize,
+    /// The largest normal load on a leg tip over the run, N.
+    pub max_tip_load_n: f64,
+    /// Each leg's tip load at the end, N.
+    pub final_tip_load_n: Vec<f64>,
+    /// Height of the gimbal point above the ground at the end, m.
+    pub final_height_above_ground_m: f64,
+    /// Clearance of the lowest contact point at the end, m.
+    pub final_clearance_m: f64,
+    /// The commanded engine runs at the end.
+    pub engine_on: bool,
+    /// Its throttle target at the end, fraction of rated.
+    pub throttle_target: f64,
+    /// RCS propellant left, kg.
+    pub rcs_propellant_kg: f64,
+    /// Vehicle commands whose throttle was clamped into the engine's range.
+    pub throttle_clamped: u64,
 }
 
 // ---- histograms.json -------------------------------------------------------------------

@@ -163,7 +163,7 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         rx: bench.protocol().counters(),
         tx_clamped: bench.protocol().tx_clamped(),
         standin,
-        vehicle: bench.mechanics().vehicle().map(vehicle_record),
+        vehicle: bench.mechanics().vehicle().map(|v| vehicle_record(v, &bench.landing())),
         watchdog: bench.watchdog(),
         faults: bench.faults().map(|f| f.reports()),
     };

@@ -4,12 +4,14 @@ use std::path::Path;
 
 use bench::protocol::RxCounters;
 use bench::standin::StandinReport;
-use bench::system::Tracking;
+use bench::system::{LandingStats, Tracking};
 use hil_core::rt::RtStatus;
 use hil_core::ClockKind;
 use hil_core::RunReport;
-use report::schema::{LogRecord, ProtocolRecord, RtRecord, RxRecord, Summary, SummaryTiming, TxRecord, VehicleRecord};
-use vehicle_loop::vehicle::Vehicle;
+use report::schema::{
+    LandingRecord, LogRecord, ProtocolRecord, RtRecord, RxRecord, Summary, SummaryTiming, TxRecord, VehicleRecord,
+};
+use vehicle_loop::vehicle::{Vehicle, VehicleOutputs};
 
 use crate::error::AppError;
 use crate::plan::RunPlan;
@@ -56,8 +58,35 @@ pub(crate) struct RunOutcome {
     pub(crate) faults: Option<Vec<bench::faults::FaultReport>>,
 }
 
-/// The vehicle at the end of a run: mass properties and the navigation truth.
-pub(crate) fn vehicle_record(v: &Vehicle) -> VehicleRecord {
+/// The landing part of the vehicle record: what the run gathered and the end state (a vehicle
+/// with legs or a ground only).
+fn landing_record(o: &VehicleOutputs, stats: &LandingStats) -> Option<LandingRecord> {
+    let l = &o.landing;
+    if !(l.has_ground || l.leg_count > 0) {
+        return None;
+    }
+    let legs = &l.legs[..l.leg_count];
+    Some(LandingRecord {
+        touchdown: l.touchdown,
+        touchdown_time_s: l.touchdown.then_some(l.touchdown_time_s),
+        touchdown_vertical_velocity_m_s: stats.touchdown_vertical_velocity_m_s,
+        legs: l.leg_count,
+        legs_latched: legs.iter().filter(|g| g.latched).count(),
+        legs_in_contact: legs.iter().filter(|g| g.contact).count(),
+        contacts_touching: l.contacts_touching,
+        max_tip_load_n: stats.max_tip_load_n,
+        final_tip_load_n: legs.iter().map(|g| g.load_n).collect(),
+        final_height_above_ground_m: l.height_above_ground_m,
+        final_clearance_m: l.clearance_m,
+        engine_on: l.engine_on,
+        throttle_target: l.throttle_target,
+        rcs_propellant_kg: l.rcs_propellant_kg,
+        throttle_clamped: stats.throttle_clamped,
+    })
+}
+
+/// The vehicle at the end of a run: mass properties, the navigation truth and the landing.
+pub(crate) fn vehicle_record(v: &Vehicle, landing: &LandingStats) -> VehicleRecord {
     let p = v.mass_properties();
     let o = v.outputs();
     let i = p.inertia_com_s;
@@ -75,6 +104,7 @@ pub(crate) fn vehicle_record(v: &Vehicle) -> VehicleRecord {
         rate_body_rad_s: o.rate_b_rad_s,
         stand_force_body_n: o.stand_force_b_n,
         stand_moment_body_n_m: o.stand_moment_b_n_m,
+        landing: landing_record(&o, landing),
     }
 }
 
@@ -184,6 +214,29 @@ pub(crate) fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
             v.mode, v.mass_kg, v.propellant_kg, p[0], p[1], p[2], u[0], u[1], u[2],
         );
     }
+    if let Some(l) = outcome.vehicle.as_ref().and_then(|v| v.landing.as_ref()) {
+        println!(
+            "vehicle commands: {} accepted, {} E2E errors, {} throttles clamped",
+            rx.vehicle_cmd_accepted, rx.vehicle_cmd_e2e_errors, l.throttle_clamped
+        );
+        let touchdown = match (l.touchdown_time_s, l.touchdown_vertical_velocity_m_s) {
+            (Some(t), Some(v)) => format!("touchdown at {t:.3} s at {v:.3} m/s vertical"),
+            (Some(t), None) => format!("touchdown at {t:.3} s"),
+            _ => "no touchdown".to_string(),
+        };
+        println!(
+            "landing: {touchdown}; {} of {} legs latched, {} in contact; max tip load {:.0} N; height above ground {:.3} m, clearance {:.3} m; engine {}, throttle target {:.3}; RCS propellant {:.3} kg",
+            l.legs_latched,
+            l.legs,
+            l.legs_in_contact,
+            l.max_tip_load_n,
+            l.final_height_above_ground_m,
+            l.final_clearance_m,
+            if l.engine_on { "on" } else { "off" },
+            l.throttle_target,
+            l.rcs_propellant_kg
+        );
+    }
 }
 
 pub(crate) fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcome) -> Result<(), AppError> {
@@ -212,6 +265,8 @@ pub(crate) fn write_summary_json(dir: &Path, plan: &RunPlan, outcome: &RunOutcom
             sync_gaps: Some(rx.sync_gaps),
             fault_cmds: Some(rx.fault_cmds),
             demand_accepted: Some(rx.demand_accepted),
+            vehicle_cmd_accepted: Some(rx.vehicle_cmd_accepted),
+            vehicle_cmd_e2e_errors: Some(rx.vehicle_cmd_e2e_errors),
             discarded: Some(r.bus.rx_discarded),
             kernel_drops: Some(r.bus.rx_kernel_drops),
             error_frames: Some(r.bus.controller.error_frames),

@@ -21,14 +21,16 @@ mod resolve;
 use can_protocol::{CanId, Database, E2eReceiver, E2eSender, Frame};
 use hil_core::{FrameKind, RxFrame};
 
-use crate::protocol::{e2e_accepts, Inbound, Inbounds, Protocol, RxCounters, TvcCommand};
+use vehicle_loop::vehicle::{VehicleCommand, MAX_RCS};
+
+use crate::protocol::{e2e_accepts, Inbound, Inbounds, Protocol, RxCounters, TvcCommand, VehicleFields};
 use crate::signals::{SignalRef, Snapshot};
 
 pub use file::{MappingFile, RxMessageConfig, RxSignalConfig, TxMessageConfig, TxSignalConfig};
 pub use resolve::MappingContext;
 
 /// Every name a `to` may use.
-pub const SINK_NAMES: [&str; 18] = [
+pub const SINK_NAMES: [&str; 21 + MAX_RCS] = [
     "gimbal.pitch_cmd_deg",
     "gimbal.yaw_cmd_deg",
     "ema1.torque_demand_n_m",
@@ -47,7 +49,20 @@ pub const SINK_NAMES: [&str; 18] = [
     "ema2.voltage_a_v",
     "ema2.voltage_b_v",
     "ema2.voltage_c_v",
+    "vehicle.throttle_cmd",
+    "vehicle.engine_on_cmd",
+    "vehicle.legs_deploy_cmd",
+    "vehicle.rcs1_cmd",
+    "vehicle.rcs2_cmd",
+    "vehicle.rcs3_cmd",
+    "vehicle.rcs4_cmd",
+    "vehicle.rcs5_cmd",
+    "vehicle.rcs6_cmd",
+    "vehicle.rcs7_cmd",
+    "vehicle.rcs8_cmd",
 ];
+// One `vehicle.rcs<N>_cmd` per thruster the vehicle may have.
+const _: () = assert!(MAX_RCS == 8, "list a vehicle.rcs<N>_cmd input per RCS thruster");
 
 // Indices into SINK_NAMES, by what they drive.
 const PITCH_CMD: usize = 0;
@@ -58,6 +73,15 @@ const FAULT_INDEX: usize = 8;
 const FAULT_ACTIVE: usize = 9;
 const CURRENT: [usize; 2] = [10, 11];
 const VOLTAGE_ABC: [[usize; 3]; 2] = [[12, 13, 14], [15, 16, 17]];
+const THROTTLE_CMD: usize = 18;
+const ENGINE_ON_CMD: usize = 19;
+const LEGS_DEPLOY_CMD: usize = 20;
+const RCS_CMD: usize = 21;
+
+/// Whether sink `i` is a vehicle command input (needs a `[vehicle]`).
+fn is_vehicle_sink(i: usize) -> bool {
+    i >= THROTTLE_CMD
+}
 
 /// The inputs that only make sense together in one message (a command is a pitch and a
 /// yaw, a voltage demand its d and q or its three phase components, a fault switch an index
@@ -151,6 +175,9 @@ impl MappedProtocol {
         }
         if let Some(e2e) = r.e2e.as_mut() {
             if !e2e_accepts(e2e, m, frame, &mut self.counters) {
+                if r.drives[THROTTLE_CMD..].iter().any(|d| *d) {
+                    self.counters.vehicle_cmd_e2e_errors += 1;
+                }
                 return FrameKind::Other;
             }
         }
@@ -187,6 +214,32 @@ impl MappedProtocol {
         }
         if demand {
             self.counters.demand_accepted += 1;
+            kind = FrameKind::Command;
+        }
+        let mut fields = VehicleFields::none();
+        // A flag is on when its value is non-zero (a NaN is off).
+        let on = |v: f64| v != 0.0 && !v.is_nan();
+        let mut command = VehicleCommand { throttle: values[THROTTLE_CMD], ..VehicleCommand::default() };
+        if r.drives[THROTTLE_CMD] {
+            fields = fields.with_throttle();
+        }
+        if r.drives[ENGINE_ON_CMD] {
+            fields = fields.with_engine_on();
+            command.engine_on = on(values[ENGINE_ON_CMD]);
+        }
+        if r.drives[LEGS_DEPLOY_CMD] {
+            fields = fields.with_legs_deploy();
+            command.legs_deploy = on(values[LEGS_DEPLOY_CMD]);
+        }
+        for n in 0..MAX_RCS {
+            if r.drives[RCS_CMD + n] {
+                fields = fields.with_rcs(n);
+                command.rcs_on[n] = on(values[RCS_CMD + n]);
+            }
+        }
+        if fields.any() {
+            self.counters.vehicle_cmd_accepted += 1;
+            inbound(Inbound::Vehicle { command, fields });
             kind = FrameKind::Command;
         }
         if r.drives[FAULT_INDEX] {

@@ -114,6 +114,9 @@ impl MappedProtocol {
                         format!("unknown input `{}`; known: {}", s.to, SINK_NAMES.join(", ")),
                     )
                 })?;
+                if super::is_vehicle_sink(sink) && !ctx.has_vehicle {
+                    return Err(place.error(format!("{skey}.to"), format!("`{}` needs a [vehicle]", s.to)));
+                }
                 if std::mem::replace(&mut drives[sink], true) {
                     return Err(
                         place.error(format!("{skey}.to"), format!("`{}` is driven twice by this message", s.to))

@@ -5,12 +5,14 @@
 //! What they share is here: the requests a valid frame makes ([`Inbound`]), the receive
 //! counters, and the E2E acceptance check.
 
+mod landing;
 pub mod reference;
 
 use can_protocol::{CanId, Database, E2eError, E2eReceiver, Frame, MessageDef};
 use hil_core::{FrameKind, RxFrame};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+use vehicle_loop::vehicle::{VehicleCommand, MAX_RCS};
 
 use crate::signals::Snapshot;
 
@@ -36,10 +38,10 @@ pub trait Protocol: std::fmt::Debug + Send {
 }
 
 /// What one received frame asks of the bench: at most a command, two torque demands, two
-/// voltage demands and a fault switch.
+/// voltage demands, a fault switch and a vehicle command.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Inbounds {
-    items: [Option<Inbound>; 6],
+    items: [Option<Inbound>; 7],
     len: usize,
 }
 
@@ -104,6 +106,13 @@ pub struct RxCounters {
     pub fault_cmds: u64,
     /// EMA*_DEMAND and EMA*_VOLTAGE frames accepted (E2E good).
     pub demand_accepted: u64,
+    /// Vehicle commands (`TVC_VEHICLE_CMD`, or a user message driving `vehicle.*_cmd`) accepted.
+    #[serde(default)]
+    pub vehicle_cmd_accepted: u64,
+    /// Vehicle commands rejected by their E2E check (bad CRC or counter; also counted in
+    /// `bad_crc`/`bad_counter`): dropped, the command in force holds.
+    #[serde(default)]
+    pub vehicle_cmd_e2e_errors: u64,
 }
 
 /// What a valid received frame asks of the bench.
@@ -132,6 +141,14 @@ pub enum Inbound {
         /// `[v_a, v_b, v_c]`, V.
         volts_abc: [f64; 3],
     },
+    /// The flight computer's vehicle command (`TVC_VEHICLE_CMD`): the parts in `fields`
+    /// replace those of the command in force, the others hold.
+    Vehicle {
+        /// The command (only the parts in `fields` mean anything).
+        command: VehicleCommand,
+        /// Which parts the frame carries.
+        fields: VehicleFields,
+    },
     /// Switch fault `index` of the configuration on or off (`FAULT_CMD`).
     Fault {
         /// Index in the `[[fault]]` list.
@@ -139,6 +156,70 @@ pub enum Inbound {
         /// On or off.
         active: bool,
     },
+}
+
+/// Which parts of a vehicle command a frame carries: the reference protocol's
+/// `TVC_VEHICLE_CMD` all of them, a user protocol the `vehicle.*_cmd` inputs it maps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct VehicleFields(u16);
+
+impl VehicleFields {
+    const THROTTLE: u16 = 1;
+    const ENGINE_ON: u16 = 2;
+    const LEGS_DEPLOY: u16 = 4;
+    const RCS: u16 = 8;
+
+    /// Every part.
+    pub const ALL: VehicleFields = VehicleFields((Self::RCS << MAX_RCS) - 1);
+
+    /// No part.
+    pub fn none() -> Self {
+        VehicleFields(0)
+    }
+    /// With the throttle.
+    pub fn with_throttle(self) -> Self {
+        VehicleFields(self.0 | Self::THROTTLE)
+    }
+    /// With the engine's on/off.
+    pub fn with_engine_on(self) -> Self {
+        VehicleFields(self.0 | Self::ENGINE_ON)
+    }
+    /// With the legs' deployment.
+    pub fn with_legs_deploy(self) -> Self {
+        VehicleFields(self.0 | Self::LEGS_DEPLOY)
+    }
+    /// With RCS thruster `n` (0-based; beyond [`MAX_RCS`]: unchanged).
+    pub fn with_rcs(self, n: usize) -> Self {
+        if n < MAX_RCS {
+            VehicleFields(self.0 | (Self::RCS << n))
+        } else {
+            self
+        }
+    }
+    /// Whether any part is there.
+    pub fn any(self) -> bool {
+        self.0 != 0
+    }
+    /// `held` with the parts of `new` this frame carries.
+    pub fn merge(self, held: &VehicleCommand, new: &VehicleCommand) -> VehicleCommand {
+        let has = |bit: u16| self.0 & bit != 0;
+        let mut out = *held;
+        if has(Self::THROTTLE) {
+            out.throttle = new.throttle;
+        }
+        if has(Self::ENGINE_ON) {
+            out.engine_on = new.engine_on;
+        }
+        if has(Self::LEGS_DEPLOY) {
+            out.legs_deploy = new.legs_deploy;
+        }
+        for n in 0..MAX_RCS {
+            if has(Self::RCS << n) {
+                out.rcs_on[n] = new.rcs_on[n];
+            }
+        }
+        out
+    }
 }
 
 /// A received TVC command, deg.
@@ -170,6 +251,23 @@ pub(crate) fn e2e_accepts(
             false
         }
     }
+}
+
+/// [`e2e_accepts`] for a vehicle command: a rejection also counts as
+/// `vehicle_cmd_e2e_errors`; an acceptance as `vehicle_cmd_accepted`.
+pub(crate) fn vehicle_cmd_accepts(
+    receiver: &mut E2eReceiver,
+    m: &MessageDef,
+    frame: &Frame,
+    counters: &mut RxCounters,
+) -> bool {
+    let accepted = e2e_accepts(receiver, m, frame, counters);
+    if accepted {
+        counters.vehicle_cmd_accepted += 1;
+    } else {
+        counters.vehicle_cmd_e2e_errors += 1;
+    }
+    accepted
 }
 
 /// Cycles between two sends of a message with this cycle time (at least every cycle).

@@ -6,7 +6,10 @@
 use can_protocol::{CanId, Database, E2eReceiver, E2eSender, Frame, MessageDef};
 use hil_core::{FrameKind, OverrunCause, RxFrame};
 
-use super::{e2e_accepts, every_cycles, Inbound, Inbounds, Protocol, ProtocolError, RxCounters, TvcCommand};
+use super::landing::{VehicleCmdMessage, LANDING_MESSAGES};
+use super::{
+    e2e_accepts, every_cycles, vehicle_cmd_accepts, Inbound, Inbounds, Protocol, ProtocolError, RxCounters, TvcCommand,
+};
 use crate::signals::{resolve_all, SignalRef, Snapshot};
 
 const EMA_STATUS_SIGNALS: [&str; 5] = ["Stroke", "StrokeRate", "MotorSpeed", "MotorTorque", "Force"];
@@ -79,15 +82,23 @@ pub struct ReferenceProtocol {
     tx_clamped: u64,
     /// TVC_LOOP, when the DBC has it: message, its four value signals, sender, period.
     loop_status: Option<LoopStatusMessage>,
-    /// The vehicle frames (`VEH_*`, in [`VEHICLE_MESSAGES`] order), each when the DBC has it,
-    /// with its gate.
-    vehicle: [Option<(VehicleMessage, Gate)>; VEHICLE_MESSAGES.len()],
+    /// The vehicle frames (`VEH_*`, in [`VEHICLE_MESSAGES`] then [`LANDING_MESSAGES`] order),
+    /// each when the DBC has it, with its gate.
+    vehicle: [Option<(VehicleMessage, Gate)>; ALL_VEHICLE_MESSAGES],
+    /// TVC_VEHICLE_CMD, when the DBC has it.
+    vehicle_cmd: Option<VehicleCmdMessage>,
 }
 
-/// The vehicle messages and their value signals (at most four each, each with the catalogue
-/// signal it carries), in sending order, and when each is sent (besides its cycle time).
-type VehicleSignals = &'static [(&'static str, &'static str)];
-type Gate = fn(&Snapshot) -> bool;
+/// The vehicle messages with the landing ones.
+const ALL_VEHICLE_MESSAGES: usize = VEHICLE_MESSAGES.len() + LANDING_MESSAGES.len();
+/// The most value signals a vehicle message has (VEH_LANDING's).
+const MAX_VEHICLE_SIGNALS: usize = 8;
+
+/// The vehicle messages and their value signals (at most [`MAX_VEHICLE_SIGNALS`] each, each
+/// with the catalogue signal it carries), in sending order, and when each is sent (besides
+/// its cycle time).
+pub(super) type VehicleSignals = &'static [(&'static str, &'static str)];
+pub(super) type Gate = fn(&Snapshot) -> bool;
 const VEHICLE_MESSAGES: [(&str, VehicleSignals, Gate); 10] = [
     (
         "VEH_IMU_RATE",
@@ -194,7 +205,7 @@ struct VehicleMessage {
     index: usize,
     /// The value signals in [`VEHICLE_MESSAGES`] order, and what each carries; the first
     /// `count` are used.
-    signals: [(usize, Option<SignalRef>); 4],
+    signals: [(usize, Option<SignalRef>); MAX_VEHICLE_SIGNALS],
     count: usize,
     /// Sealed with counter and CRC when the DBC defines them for this message.
     e2e: Option<E2eSender>,
@@ -260,11 +271,11 @@ impl ReferenceProtocol {
                 Some(LoopStatusMessage { index, signals, e2e: E2eSender::default(), every_cycles })
             }
         };
-        let mut vehicle: [Option<(VehicleMessage, Gate)>; VEHICLE_MESSAGES.len()] = Default::default();
-        for (slot, (name, names, gate)) in vehicle.iter_mut().zip(VEHICLE_MESSAGES) {
+        let mut vehicle: [Option<(VehicleMessage, Gate)>; ALL_VEHICLE_MESSAGES] = Default::default();
+        for (slot, &(name, names, gate)) in vehicle.iter_mut().zip(VEHICLE_MESSAGES.iter().chain(&LANDING_MESSAGES)) {
             let Some(index) = db.message_index(name) else { continue };
             let m = &db.messages[index];
-            let mut signals = [(0usize, None); 4];
+            let mut signals = [(0usize, None); MAX_VEHICLE_SIGNALS];
             for (j, &(signal_name, value)) in names.iter().enumerate() {
                 signals[j] = (signal(m, name, signal_name)?, SignalRef::find(value));
             }
@@ -340,6 +351,7 @@ impl ReferenceProtocol {
             feedback,
             loop_status,
             vehicle,
+            vehicle_cmd: VehicleCmdMessage::resolve(&db, max_counter_jump)?,
             sync_counter: signal(&db.messages[sync], "SYNC", "SyncCounter")?,
             cmd_pitch: signal(&db.messages[cmd], "TVC_CMD", "PitchCmd")?,
             cmd_yaw: signal(&db.messages[cmd], "TVC_CMD", "YawCmd")?,
@@ -383,7 +395,14 @@ impl ReferenceProtocol {
         let fault_cmd = self.fault_cmd.filter(|(i, _, _)| *i == index);
         let demand = self.demand.iter().position(|d| d.as_ref().is_some_and(|(i, _, _)| *i == index));
         let voltage = self.voltage.iter().position(|d| d.as_ref().is_some_and(|(i, _, _)| *i == index));
-        if index != self.sync && index != self.cmd && fault_cmd.is_none() && demand.is_none() && voltage.is_none() {
+        let vehicle_cmd = self.vehicle_cmd.as_ref().is_some_and(|v| v.index == index);
+        if index != self.sync
+            && index != self.cmd
+            && fault_cmd.is_none()
+            && demand.is_none()
+            && voltage.is_none()
+            && !vehicle_cmd
+        {
             // Our own telemetry IDs coming back from another node: not ours to receive.
             self.counters.unknown_id += 1;
             return (FrameKind::Other, None);
@@ -421,6 +440,12 @@ impl ReferenceProtocol {
             self.counters.demand_accepted += 1;
             let volts_dq = [m.signals[signals[0]].decode(frame.data()), m.signals[signals[1]].decode(frame.data())];
             return (FrameKind::Command, Some(Inbound::VoltageDemand { actuator: k, volts_dq }));
+        }
+        if let Some(v) = self.vehicle_cmd.as_mut().filter(|_| vehicle_cmd) {
+            if !vehicle_cmd_accepts(&mut v.e2e, m, frame, &mut self.counters) {
+                return (FrameKind::Other, None);
+            }
+            return (FrameKind::Command, Some(v.decode(m, frame)));
         }
         if let Some((_, fault_index, active)) = fault_cmd {
             self.counters.fault_cmds += 1;
