@@ -127,6 +127,15 @@ fn the_cycle_allocates_nothing_with_the_flying_vehicle() {
     assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
 }
 
+/// The landing vehicle (legs deploying, contacts, the commanded engine, RCS, the landing
+/// frames and columns) allocates nothing per cycle either.
+#[test]
+fn the_cycle_allocates_nothing_with_the_landing_vehicle() {
+    let short = allocations_in_run("callisto-landing.toml", 300);
+    let long = allocations_in_run("callisto-landing.toml", 3000);
+    assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
+}
+
 /// The vehicle's GNC sensors, a noisy IMU with bias instability and latency and an
 /// altimeter with dropouts, under GNC sensor faults, allocate nothing per cycle either.
 #[test]

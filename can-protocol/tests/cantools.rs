@@ -262,6 +262,14 @@ fn shipped_dbc_contract() {
         ("VEH_TRUTH_RATE", 0x227, 8, false),
         ("VEH_TRUTH_ACCEL", 0x228, 8, false),
         ("VEH_ALTIMETER", 0x229, 8, true),
+        // The landing (issue 14): the flight computer's vehicle command (protected like
+        // TVC_CMD) and the landing telemetry (unprotected, like the navigation frames).
+        ("TVC_VEHICLE_CMD", 0x101, 8, true),
+        ("VEH_LEG1", 0x230, 8, false),
+        ("VEH_LEG2", 0x231, 8, false),
+        ("VEH_LEG3", 0x232, 8, false),
+        ("VEH_LEG4", 0x233, 8, false),
+        ("VEH_LANDING", 0x234, 8, false),
         // The ema_controller cut point: the board's demand, the board's measurements.
         ("EMA1_DEMAND", 0x110, 8, true),
         ("EMA2_DEMAND", 0x111, 8, true),

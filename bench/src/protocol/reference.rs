@@ -858,7 +858,7 @@ mod tests {
         );
 
         // A DBC of the stand-only bench (no vehicle messages): nothing at all.
-        let all: Vec<&str> = VEHICLE_MESSAGES.iter().map(|(n, _, _)| *n).collect();
+        let all: Vec<&str> = VEHICLE_MESSAGES.iter().chain(&LANDING_MESSAGES).map(|(n, _, _)| *n).collect();
         let text = without(&all);
         let mut p = protocol_from(&text, PERIOD_S);
         assert!(p.database().messages.iter().all(|m| !m.name.starts_with("VEH_")), "{text}");

@@ -124,6 +124,31 @@ PHYSICAL = {
         dict(SpecForceX=9.80665, SpecForceY=-65.536, SpecForceZ=65.534),
         dict(SpecForceX=-0.0031, SpecForceY=0.0009, SpecForceZ=-30.0001),
     ],
+    # The landing (issue 14): the flight computer's vehicle command (a signed throttle wide
+    # enough for out-of-range values, the flags, eight RCS bits, E2E) and the landing telemetry.
+    "TVC_VEHICLE_CMD": [
+        dict(Throttle=0.599, EngineOn=1, LegsDeploy=0, Rcs1=1, Rcs2=0, Rcs3=0, Rcs4=1, Rcs5=0, Rcs6=0, Rcs7=0,
+             Rcs8=1, Counter=5, CRC=0x3C),
+        dict(Throttle=-3.2768, EngineOn=0, LegsDeploy=1, Rcs1=0, Rcs2=1, Rcs3=1, Rcs4=0, Rcs5=1, Rcs6=1, Rcs7=1,
+             Rcs8=0, Counter=15, CRC=0),
+        dict(Throttle=3.2767, EngineOn=1, LegsDeploy=1, Rcs1=0, Rcs2=0, Rcs3=0, Rcs4=0, Rcs5=0, Rcs6=0, Rcs7=0,
+             Rcs8=0, Counter=0, CRC=255),
+    ],
+    "VEH_LEG1": [
+        dict(Lambda=2.0071, Latched=1, Contact=1, TipHeight=-0.0123, Load=5964.9),
+        dict(Lambda=-3.2768, Latched=0, Contact=0, TipHeight=32.767, Load=131070),
+    ],
+    "VEH_LEG4": [
+        dict(Lambda=3.2767, Latched=1, Contact=0, TipHeight=-32.768, Load=0),
+    ],
+    "VEH_LANDING": [
+        dict(HeightAboveGround=19.99, Clearance=-0.0149, ContactsTouching=4, Touchdown=1, EngineOn=1,
+             ThrottleTarget=0.601, RcsFiring=0xA5, RcsPropellant=9.876),
+        dict(HeightAboveGround=-327.68, Clearance=81.91, ContactsTouching=15, Touchdown=0, EngineOn=0,
+             ThrottleTarget=1.275, RcsFiring=255, RcsPropellant=40.95),
+        dict(HeightAboveGround=327.67, Clearance=-81.92, ContactsTouching=0, Touchdown=1, EngineOn=1,
+             ThrottleTarget=0.0, RcsFiring=0, RcsPropellant=0.0),
+    ],
     "VEH_ALTIMETER": [
         dict(Height=-83886.08, Valid=1, Counter=7, CRC=0x11),
         dict(Height=83886.07, Valid=0, Counter=15, CRC=0),
@@ -147,6 +172,11 @@ SATURATE = {
     "VEH_TRUTH_ACCEL": [dict(SpecForceX=-70.0, SpecForceY=65.6, SpecForceZ=1.0)],
     "VEH_ALTIMETER": [dict(Height=1e5, Valid=1, Counter=1, CRC=0), dict(Height=-9e4, Valid=0, Counter=2, CRC=0)],
     "TVC_STATE": [dict(Pitch=-40.0, Yaw=32.8, SimCycle=7, Counter=0, Watchdog=1, CRC=0)],
+    "TVC_VEHICLE_CMD": [dict(Throttle=5.0, EngineOn=1, LegsDeploy=0, Rcs1=0, Rcs2=0, Rcs3=0, Rcs4=0, Rcs5=0,
+                             Rcs6=0, Rcs7=0, Rcs8=0, Counter=3, CRC=0)],
+    "VEH_LEG2": [dict(Lambda=4.0, Latched=1, Contact=1, TipHeight=-40.0, Load=2.0e5)],
+    "VEH_LANDING": [dict(HeightAboveGround=500.0, Clearance=-100.0, ContactsTouching=20, Touchdown=1, EngineOn=1,
+                         ThrottleTarget=1.5, RcsFiring=0, RcsPropellant=-1.0)],
 }
 
 # Raw (unscaled) values, for 64-bit patterns that an f64 cannot carry.
