@@ -3,6 +3,15 @@
 //! and recovers once none is silent. The peers: the flight computer (TVC commands; expected
 //! when an actuator is at the `flight_computer` cut point) and the board of each actuator at
 //! a board cut point (its demands). What a trip does is the bench's ([`crate::system`]).
+//!
+//! The flight computer's vehicle command (`TVC_VEHICLE_CMD`: engine, throttle, legs, RCS) is
+//! not watched, by choice: when it falls silent the last valid command holds (the engine keeps
+//! its throttle, thrusters keep firing or not). The watchdog protects the hardware under test
+//! (the actuators and their boards); the engine, legs and RCS are simulated, and what a vehicle
+//! does when its flight computer stops (an engine-safe or abort sequence) belongs to the flight
+//! computer and the vehicle's own safety chain, which a bench that cut the engine itself would
+//! mask. The same flight computer sends TVC_CMD, so its silence still trips the watchdog through
+//! that, and `TVC_STATE.Watchdog` tells the test rig.
 
 use serde::{Deserialize, Serialize};
 

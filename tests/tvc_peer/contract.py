@@ -16,9 +16,10 @@ from .e2e import ContractReceiver, E2EProfile
 SYNC_ID = 0x080
 TVC_CMD_ID = 0x100
 FAULT_CMD_ID = 0x1E0
+VEHICLE_CMD_ID = 0x101  # TVC_VEHICLE_CMD: E2E as TVC_CMD, its own counter
 DEMAND_IDS = (0x110, 0x111, 0x112, 0x113)  # EMA*_DEMAND (ema_controller), EMA*_VOLTAGE (drive_voltage)
 RX_COUNTERS = ("frames", "sync", "cmd_accepted", "bad_crc", "bad_counter", "unknown_id", "bad_dlc", "fault_cmds",
-               "demand_accepted")
+               "demand_accepted", "vehicle_cmd_accepted", "vehicle_cmd_e2e_errors")
 
 
 def sim_sent_ids(db) -> frozenset:
@@ -54,6 +55,10 @@ class SimRxModel:
         self._demand = {i: (E2EProfile.from_message(self._known[i]),
                             ContractReceiver(E2EProfile.from_message(self._known[i]).counter_modulus, max_delta=2))
                         for i in DEMAND_IDS if i in self._known}
+        self._vehicle = None
+        if VEHICLE_CMD_ID in self._known:
+            profile = E2EProfile.from_message(self._known[VEHICLE_CMD_ID])
+            self._vehicle = (profile, ContractReceiver(profile.counter_modulus, max_delta=2))
 
     def feed(self, arbitration_id: int, data: bytes, is_extended: bool = False) -> str:
         """Account one frame the simulator receives; returns the counter it lands in."""
@@ -77,6 +82,13 @@ class SimRxModel:
                 profile, receiver = self._demand[arbitration_id]
                 verdict = receiver.check(profile.crc_ok(data), profile.counter_of(data))
                 kind = "demand_accepted" if verdict == "accepted" else verdict
+            elif arbitration_id == VEHICLE_CMD_ID and self._vehicle is not None:
+                profile, receiver = self._vehicle
+                verdict = receiver.check(profile.crc_ok(data), profile.counter_of(data))
+                kind = "vehicle_cmd_accepted" if verdict == "accepted" else verdict
+                if kind != "vehicle_cmd_accepted":
+                    # also counted as a bad CRC or bad counter below
+                    self.counts["vehicle_cmd_e2e_errors"] += 1
             elif arbitration_id == FAULT_CMD_ID:
                 kind = "fault_cmds"  # a fault switch (no E2E); an index beyond the scenario is ignored
             else:
