@@ -21,7 +21,7 @@ use can_protocol::{CanId, Database, Frame};
 use crate::timing::CycleTiming;
 
 /// Most signals one system can log per cycle (the bench's largest set: 44 with a vehicle, 55
-/// with its IMU and altimeter modelled, 88 for the landing vehicle with four legs and four
+/// with its IMU and altimeter modelled, 89 for the landing vehicle with four legs and four
 /// RCS thrusters). A record is then about 1 KiB; the bench refuses a configuration with more
 /// columns at build time (`bench::build::BuildError::TooManySignals`).
 pub const MAX_SIGNALS: usize = 128;
