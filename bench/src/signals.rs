@@ -538,4 +538,50 @@ mod tests {
         assert_eq!(read("vehicle.altimeter_meas_valid"), 1.0);
         assert!(SignalRef::find("vehicle.altimeter_meas_valid").unwrap().needs_vehicle());
     }
+
+    /// Leg and thruster signals by number (1-based, one spelling), 0 for a leg the vehicle does
+    /// not have; the command in force and what the vehicle made of it.
+    #[test]
+    fn landing_signals_read_their_leg_their_thruster_and_the_command() {
+        let mut v = VehicleOutputs::default();
+        v.landing.leg_count = 3;
+        v.landing.legs[2] = LegTelemetry { lambda_rad: 1.5, latched: true, load_n: 123.0, ..LegTelemetry::default() };
+        v.landing.legs[3].load_n = 99.0; // beyond leg_count: not a leg of this vehicle
+        v.landing.rcs_firing[0] = true;
+        v.landing.rcs_firing[7] = true;
+        v.landing.throttle_target = 0.4;
+        let s = Snapshot {
+            vehicle: Some(v),
+            vehicle_cmd: VehicleCommand { throttle: 2.5, engine_on: true, ..VehicleCommand::default() },
+            ..snapshot()
+        };
+        let read = |name: &str| SignalRef::find(name).unwrap_or_else(|| panic!("{name}")).value(&s);
+        assert_eq!(read("vehicle.leg3_lambda_rad"), 1.5);
+        assert!((read("vehicle.leg3_lambda_deg") - 1.5f64.to_degrees()).abs() < 1e-12);
+        assert_eq!((read("vehicle.leg3_latched"), read("vehicle.leg3_load_n")), (1.0, 123.0));
+        assert_eq!(read("vehicle.leg4_load_n"), 0.0);
+        assert_eq!(
+            (read("vehicle.rcs1_firing"), read("vehicle.rcs2_firing"), read("vehicle.rcs8_firing")),
+            (1.0, 0.0, 1.0)
+        );
+        assert_eq!(read("vehicle.rcs_firing_bits"), 129.0);
+        assert_eq!((read("vehicle.throttle_cmd"), read("vehicle.throttle_target")), (2.5, 0.4));
+        assert_eq!((read("vehicle.engine_on_cmd"), read("vehicle.rcs1_cmd")), (1.0, 0.0));
+        for bad in [
+            "vehicle.leg0_load_n",
+            "vehicle.leg9_load_n",
+            "vehicle.leg03_load_n",
+            "vehicle.leg+3_load_n",
+            "vehicle.rcs9_firing",
+            "vehicle.leg3_mass_kg",
+        ] {
+            assert!(SignalRef::find(bad).is_none(), "{bad}");
+        }
+        assert_eq!(SignalRef::find("vehicle.rcs3_cmd").unwrap().kind(), Kind::Command);
+        // The landing columns are catalogue names.
+        for name in landing_csv_columns(4, 4) {
+            assert!(SignalRef::find(&name).is_some(), "{name}");
+        }
+        assert_eq!(landing_csv_columns(MAX_LEGS + 3, MAX_RCS + 1).len(), 5 * MAX_LEGS + 7 + MAX_RCS + 3);
+    }
 }

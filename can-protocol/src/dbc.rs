@@ -538,11 +538,12 @@ mod tests {
     #[test]
     fn lookups() {
         let db = bench();
-        assert_eq!(db.message_index("TVC_STATE"), Some(2));
-        assert_eq!(db.index_of_id(CanId::Standard(0x180)), Some(2));
+        // SYNC, TVC_CMD, TVC_VEHICLE_CMD, TVC_STATE, in file order.
+        assert_eq!(db.message_index("TVC_STATE"), Some(3));
+        assert_eq!(db.index_of_id(CanId::Standard(0x180)), Some(3));
         assert_eq!(db.index_of_id(CanId::Extended(0x180)), None);
         assert!(db.message("NOPE").is_none());
-        let m = &db.messages[2];
+        let m = &db.messages[3];
         assert_eq!(m.signal_index("SimCycle"), Some(2));
         assert_eq!(m.signal("SimCycle").map(|s| s.unit.as_str()), Some(""));
         assert_eq!(m.signal("Pitch").map(|s| s.unit.as_str()), Some("deg"));

@@ -253,6 +253,14 @@ pub fn tx_frame_json(database: &Database, cycle: u64, t_s: f64, frame: &Frame) -
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A record holds MAX_SIGNALS values and little else: the ring (65536 records in
+    /// `tvc-hil run`) stays near 70 MiB.
+    #[test]
+    fn a_log_record_is_its_signals_and_a_few_words() {
+        let size = std::mem::size_of::<LogRecord>();
+        assert!(size >= 8 * MAX_SIGNALS && size <= 8 * MAX_SIGNALS + 64, "{size} bytes");
+    }
     use can_protocol::TVC_BENCH_DBC;
 
     #[test]
