@@ -15,8 +15,9 @@ fn main() {
     println!("cargo:rustc-env=TVC_HIL_GIT_REVISION={revision}");
     // A new commit or checkout changes HEAD or the ref it names.
     // (Only paths that exist: a missing one would make Cargo rerun this on every build.)
-    if let Some(git_dir) = git(&["rev-parse", "--git-dir"]) {
-        for path in ["HEAD", "refs", "packed-refs"].map(|p| format!("{git_dir}/{p}")) {
+    // In a linked worktree the branch refs live in the common directory, not in the git dir.
+    for dir in [git(&["rev-parse", "--git-dir"]), git(&["rev-parse", "--git-common-dir"])].into_iter().flatten() {
+        for path in ["HEAD", "refs", "packed-refs"].map(|p| format!("{dir}/{p}")) {
             if std::path::Path::new(&path).exists() {
                 println!("cargo:rerun-if-changed={path}");
             }

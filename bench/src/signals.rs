@@ -368,7 +368,7 @@ fn indexed<'a>(name: &'a str, prefix: &str, max: usize) -> Option<(usize, &'a st
     let (digits, rest) = name.strip_prefix(prefix)?.split_once('_')?;
     let n: usize = digits.parse().ok()?;
     // One spelling per signal: `leg1`, not `leg01` or `leg+1`.
-    ((1..=max).contains(&n) && n.to_string() == digits).then_some((n - 1, rest))
+    ((1..=max).contains(&n) && n.to_string() == digits).then(|| (n - 1, rest))
 }
 
 /// A catalogue signal resolved once: reading it is one call, no lookup.
