@@ -259,7 +259,7 @@ mod tests {
     #[test]
     fn a_log_record_is_its_signals_and_a_few_words() {
         let size = std::mem::size_of::<LogRecord>();
-        assert!(size >= 8 * MAX_SIGNALS && size <= 8 * MAX_SIGNALS + 64, "{size} bytes");
+        assert!((8 * MAX_SIGNALS..=8 * MAX_SIGNALS + 64).contains(&size), "{size} bytes");
     }
     use can_protocol::TVC_BENCH_DBC;
 
