@@ -45,18 +45,18 @@ def quat_small(rx, ry, rz):
 
 
 def fly(p: LandingParams, tau_s: float, start_yz=(0.0, 0.0), start_v_yz=(0.0, 0.0), t_end=30.0,
-        controller=None):
+        controller=None, roll_rate_rad_s=0.0):
     """Fly the point mass; returns the log of the flight."""
     c = controller or LandingController(p)
     x, (y, z) = p.initial_position_m[0], start_yz
     vx, (vy, vz) = 0.0, start_v_yz
     th = [0.0, 0.0, 0.0]   # small rotation angles about body x, y, z
-    om = [0.0, 0.0, 0.0]
+    om = [roll_rate_rad_s, 0.0, 0.0]
     m = p.mass_dry_kg + p.propellant_kg
     thrust = m * p.gravity_m_s2          # hovering at the start
     deploy_at = None
     touchdown = None
-    log = dict(throttle=[], tilt=[], touchdown=None, latched_at=None, cut_at=None, final=None)
+    log = dict(throttle=[], tilt=[], roll=[], rcs_on=0, touchdown=None, latched_at=None, cut_at=None, final=None)
     t = 0.0
     i_x = p.inertia_kg_m2[0]
     while t < t_end:
@@ -77,6 +77,7 @@ def fly(p: LandingParams, tau_s: float, start_yz=(0.0, 0.0), start_v_yz=(0.0, 0.
         log["throttle"].append(cmd.throttle)
         target = cmd.throttle * p.rated_thrust_n if cmd.engine_on else 0.0
         roll_torque = sum(tq * sign for (sign, tq), on in zip(p.rcs_roll, cmd.rcs) if on)
+        log["rcs_on"] += any(cmd.rcs)
         h = DT / SUBSTEPS
         for _ in range(SUBSTEPS):
             thrust += (target - thrust) * (1 - math.exp(-h / tau_s))
@@ -97,6 +98,7 @@ def fly(p: LandingParams, tau_s: float, start_yz=(0.0, 0.0), start_v_yz=(0.0, 0.
                     touchdown = dict(t=t, vx=vx, y=y, z=z, latched=latched)
                     log["touchdown"] = touchdown
         log["tilt"].append(math.degrees(math.hypot(th[1], th[2])))
+        log["roll"].append((math.degrees(th[0]), math.degrees(om[0])))
         t += DT
         if touchdown is not None and log["cut_at"] is not None and t > touchdown["t"] + 1.0:
             break
@@ -157,3 +159,20 @@ def test_the_vehicle_command_frame_decodes_with_cantools_and_passes_e2e(repo_roo
         assert abs(sig["Throttle"] - cmd.throttle) <= 0.5e-4
         assert (sig["EngineOn"], sig["LegsDeploy"]) == (int(cmd.engine_on), int(cmd.legs_deploy))
         assert [sig[f"Rcs{k}"] for k in range(1, 9)] == [int(b) for b in cmd.rcs] + [0] * 4
+
+
+def test_the_rcs_stops_a_roll_and_holds_it_within_the_deadband(params, config):
+    # A 1 deg/s roll at the start: the thrusters' couple (2 x 27.5 N m on I_x) stops it, and the
+    # roll stays within the deadband plus what the switching line lets overshoot; without the
+    # RCS (no thrusters) it would be 12 deg by the touchdown.
+    tau = config["vehicle"]["engine"]["response_time_constant_s"]
+    c = LandingController(params)
+    log = fly(params, tau, roll_rate_rad_s=math.radians(1.0), controller=c)
+    assert log["rcs_on"] > 0, "the RCS never fired"
+    td = log["touchdown"]
+    assert td is not None
+    n_td = round(td["t"] / DT)
+    late = log["roll"][n_td // 2:n_td]
+    bound = math.degrees(c.roll_deadband_rad) + 1.0
+    assert max(abs(r) for r, _ in late) < bound, max(abs(r) for r, _ in late)
+    assert max(abs(w) for _, w in late) < 0.5
