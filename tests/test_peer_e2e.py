@@ -144,14 +144,27 @@ def test_sim_rx_model_classifies_frames(db):
     assert m.command == (1.0, 0.0)
     assert m.cycle_commands == [(1.0, 0.0), (1.0, 0.0)]
     assert m.counts == {"frames": 9, "sync": 2, "cmd_accepted": 1, "bad_crc": 1, "bad_counter": 1,
-                        "unknown_id": 2, "bad_dlc": 2, "fault_cmds": 0, "demand_accepted": 0}
+                        "unknown_id": 2, "bad_dlc": 2, "fault_cmds": 0, "demand_accepted": 0,
+                        "vehicle_cmd_accepted": 0, "vehicle_cmd_e2e_errors": 0}
     # A fault switch, and a board's demand (its own counter state, like TVC_CMD's).
     assert m.feed(0x1E0, bytes(2)) == "fault_cmds"
     demand = db.get_message_by_name("EMA1_DEMAND")
     assert m.feed(0x110, e2e.seal(demand, {"TorqueDemand": 1.0}, counter=4)) == "demand_accepted"
     assert m.feed(0x110, e2e.seal(demand, {"TorqueDemand": 1.0}, counter=4)) == "bad_counter"
     assert m.counts == {"frames": 12, "sync": 2, "cmd_accepted": 1, "bad_crc": 1, "bad_counter": 2,
-                        "unknown_id": 2, "bad_dlc": 2, "fault_cmds": 1, "demand_accepted": 1}
+                        "unknown_id": 2, "bad_dlc": 2, "fault_cmds": 1, "demand_accepted": 1,
+                        "vehicle_cmd_accepted": 0, "vehicle_cmd_e2e_errors": 0}
+    # The vehicle command: its own counter state; a rejection is also a vehicle E2E error.
+    vcmd = db.get_message_by_name("TVC_VEHICLE_CMD")
+    flags = {"EngineOn": 1, "LegsDeploy": 0, **{f"Rcs{n}": 0 for n in range(1, 9)}}
+    v = lambda c: e2e.seal(vcmd, {"Throttle": 0.6, **flags}, c)
+    assert m.feed(0x101, v(7)) == "vehicle_cmd_accepted"
+    bad = bytearray(v(8)); bad[7] ^= 0x01
+    assert m.feed(0x101, bytes(bad)) == "bad_crc"
+    assert m.feed(0x101, v(7)) == "bad_counter"
+    assert m.feed(0x101, v(8)) == "vehicle_cmd_accepted"
+    assert (m.counts["vehicle_cmd_accepted"], m.counts["vehicle_cmd_e2e_errors"]) == (2, 2)
+    assert (m.counts["bad_crc"], m.counts["bad_counter"], m.counts["cmd_accepted"]) == (2, 3, 1)
     with pytest.raises(UndefinedByContract):
         m.feed(0x180, bytes(8))
 
