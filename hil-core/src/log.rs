@@ -21,8 +21,10 @@ use can_protocol::{CanId, Database, Frame};
 use crate::timing::CycleTiming;
 
 /// Most signals one system can log per cycle (the bench's largest set: 44 with a vehicle, 55
-/// with its IMU and altimeter modelled).
-pub const MAX_SIGNALS: usize = 64;
+/// with its IMU and altimeter modelled, 89 for the landing vehicle with four legs and four
+/// RCS thrusters). A record is then about 1 KiB; the bench refuses a configuration with more
+/// columns at build time (`bench::build::BuildError::TooManySignals`).
+pub const MAX_SIGNALS: usize = 128;
 
 /// One record for the writer. Fixed size on purpose (no boxing: the loop must not allocate).
 #[derive(Clone, Copy, Debug)]
@@ -251,6 +253,14 @@ pub fn tx_frame_json(database: &Database, cycle: u64, t_s: f64, frame: &Frame) -
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A record holds MAX_SIGNALS values and little else: the ring (65536 records in
+    /// `tvc-hil run`) stays near 70 MiB.
+    #[test]
+    fn a_log_record_is_its_signals_and_a_few_words() {
+        let size = std::mem::size_of::<LogRecord>();
+        assert!((8 * MAX_SIGNALS..=8 * MAX_SIGNALS + 64).contains(&size), "{size} bytes");
+    }
     use can_protocol::TVC_BENCH_DBC;
 
     #[test]
