@@ -1157,22 +1157,12 @@ mod tests {
     /// the phase currents are constant and the legs sit near half duty (`v = R·i` is a few
     /// volts of 270), so each leg's loss is `½(V_T + V_D)|i| + ½(r_T + r_D)i²` plus
     /// `f_sw·E·(|i|/I_ref)·(V_dc/V_ref)`, the sum to within the duty's offset; the node
-    /// settles at `T_amb + R_th·P`.
+    /// follows at `T_amb + R_th·P`.
     #[test]
     fn the_inverter_heats_its_node() {
-        use crate::params::{HeatSource, InverterParams, ThermalNodeParams, ThermalParams};
+        use crate::params::{HeatSource, ThermalNodeParams, ThermalParams};
         let mut p = electric(1);
-        let inv = InverterParams {
-            igbt_threshold_v: 0.9,
-            igbt_resistance_ohm: 0.012,
-            diode_threshold_v: 0.8,
-            diode_resistance_ohm: 0.009,
-            switching_energy_j: 4.0e-3,
-            recovery_energy_j: 1.2e-3,
-            reference_voltage_v: 300.0,
-            reference_current_a: 100.0,
-            switching_frequency_hz: 20e3,
-        };
+        let inv = crate::inverter::tests::figures();
         p.inverter = Some(inv);
         p.thermal = Some(ThermalParams {
             ambient_temperature_c: 40.0,
@@ -1209,10 +1199,17 @@ mod tests {
         }
         let out = ema.out;
         let i = out.phase_currents_a;
-        let per_amp_sw =
-            inv.switching_frequency_hz * (inv.switching_energy_j + inv.recovery_energy_j) / 100.0 * (270.0 / 300.0);
-        let by_hand: f64 =
-            i.iter().map(|&x| 0.5 * (0.9 + 0.8) * x.abs() + 0.5 * (0.012 + 0.009) * x * x + per_amp_sw * x.abs()).sum();
+        let per_amp_sw = inv.switching_frequency_hz * (inv.switching_energy_j + inv.recovery_energy_j)
+            / inv.reference_current_a
+            * (270.0 / inv.reference_voltage_v);
+        let by_hand: f64 = i
+            .iter()
+            .map(|&x| {
+                let threshold = 0.5 * (inv.igbt_threshold_v + inv.diode_threshold_v);
+                let slope = 0.5 * (inv.igbt_resistance_ohm + inv.diode_resistance_ohm);
+                threshold * x.abs() + slope * x * x + per_amp_sw * x.abs()
+            })
+            .sum();
         let p_inv = out.inverter_losses.total_w;
         // The legs are off half duty by v/V_dc ≈ R·i/270: ~1% of the conduction difference.
         assert!((p_inv / by_hand - 1.0).abs() < 2e-3, "{p_inv} W vs {by_hand} W by hand");

@@ -70,11 +70,12 @@ impl Inverter {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use std::f64::consts::PI;
 
-    fn figures() -> InverterParams {
+    /// Figures of a 100 A / 600 V class IGBT module (test values).
+    pub(crate) fn figures() -> InverterParams {
         InverterParams {
             igbt_threshold_v: 0.9,
             igbt_resistance_ohm: 0.012,
