@@ -12,7 +12,9 @@ use crate::faults::{ActuatorModels, FaultSet};
 use crate::mapping::{MappedProtocol, MappingContext, MappingFile};
 use crate::protocol::{Protocol, ProtocolError, ReferenceProtocol};
 use crate::sensors::{ActuatorSensors, VehicleSensors};
-use crate::signals::{landing_csv_columns, ALTIMETER_CSV_COLUMNS, CSV_COLUMNS, IMU_CSV_COLUMNS, VEHICLE_CSV_COLUMNS};
+use crate::signals::{
+    landing_csv_columns, ALTIMETER_CSV_COLUMNS, CSV_COLUMNS, IMU_CSV_COLUMNS, THERMAL_CSV_COLUMNS, VEHICLE_CSV_COLUMNS,
+};
 use crate::system::{BenchParts, TvcBench};
 use crate::watchdog::Watchdog;
 
@@ -98,6 +100,10 @@ pub fn build_bench(config: &BenchConfig, inputs: BuildInputs) -> Result<TvcBench
     let imu_modelled = c.vehicle.as_ref().is_some_and(|v| v.imu.is_some()) || (c.vehicle.is_some() && imu_faults);
     let imu_columns = if imu_modelled { &IMU_CSV_COLUMNS[..] } else { &[][..] };
     let altimeter_columns = if has_altimeter { &ALTIMETER_CSV_COLUMNS[..] } else { &[][..] };
+    // The actuators' losses and winding temperatures when one has a thermal network or
+    // inverter losses.
+    let thermal = c.actuator.iter().any(|a| a.thermal.is_some() || a.inverter.is_some());
+    let thermal_columns = if thermal { &THERMAL_CSV_COLUMNS[..] } else { &[][..] };
     // The landing's columns when the vehicle has legs or a ground.
     let landing_columns = match c.vehicle.as_ref() {
         Some(v) if v.legs.is_some() || v.ground.is_some() => landing_csv_columns(
@@ -111,6 +117,7 @@ pub fn build_bench(config: &BenchConfig, inputs: BuildInputs) -> Result<TvcBench
         .chain(vehicle_columns)
         .chain(imu_columns)
         .chain(altimeter_columns)
+        .chain(thermal_columns)
         .map(|s| s.to_string())
         .chain(landing_columns)
         .collect();

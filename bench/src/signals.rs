@@ -124,7 +124,7 @@ const GLOBAL: [(&str, Kind, Global); 12] = [
 ];
 
 /// Each actuator's signals, named `ema1.<name>` and `ema2.<name>`.
-const PER_EMA: [(&str, Kind, PerEma); 23] = [
+const PER_EMA: [(&str, Kind, PerEma); 26] = [
     ("stroke_cmd_m", Kind::Command, |s, k| s.stroke_cmd_m[k]),
     ("stroke_cmd_mm", Kind::Command, |s, k| s.stroke_cmd_m[k] * 1e3),
     ("stroke_true_m", Kind::True, |s, k| s.ema[k].stroke_m),
@@ -149,6 +149,11 @@ const PER_EMA: [(&str, Kind, PerEma); 23] = [
     ("phase_a_current_meas_a", Kind::Measured, |s, k| s.meas[k].phase_currents_a[0]),
     ("phase_b_current_meas_a", Kind::Measured, |s, k| s.meas[k].phase_currents_a[1]),
     ("phase_c_current_meas_a", Kind::Measured, |s, k| s.meas[k].phase_currents_a[2]),
+    // Losses and heat (the inverter's with `[actuator.inverter]`, the temperature with
+    // `[actuator.thermal]`; 0 without).
+    ("motor_loss_w", Kind::True, |s, k| s.ema[k].motor_loss_w),
+    ("inverter_loss_w", Kind::True, |s, k| s.ema[k].inverter_losses.total_w),
+    ("winding_temperature_c", Kind::True, |s, k| s.ema[k].winding_temperature_c),
 ];
 
 /// The vehicle's signals (with `[vehicle]` only; 0 without one): body axes B, world W.
@@ -337,6 +342,17 @@ pub const IMU_CSV_COLUMNS: [&str; 8] = [
 pub const ALTIMETER_CSV_COLUMNS: [&str; 3] =
     ["vehicle.altimeter_height_true_m", "vehicle.altimeter_height_meas_m", "vehicle.altimeter_meas_valid"];
 
+/// The columns `signals.csv` adds when an actuator has a thermal network or inverter losses:
+/// each actuator's losses and winding temperature.
+pub const THERMAL_CSV_COLUMNS: [&str; 6] = [
+    "ema1.motor_loss_w",
+    "ema1.inverter_loss_w",
+    "ema1.winding_temperature_c",
+    "ema2.motor_loss_w",
+    "ema2.inverter_loss_w",
+    "ema2.winding_temperature_c",
+];
+
 /// The columns `signals.csv` adds when the vehicle has legs or a ground (the landing): per leg
 /// the vehicle has, then the landing state, per RCS thruster, and the vehicle command.
 pub fn landing_csv_columns(legs: usize, thrusters: usize) -> Vec<String> {
@@ -503,7 +519,12 @@ mod tests {
 
     #[test]
     fn the_csv_and_its_vehicle_columns_are_catalogue_names() {
-        for name in CSV_COLUMNS.iter().chain(&VEHICLE_CSV_COLUMNS).chain(&IMU_CSV_COLUMNS).chain(&ALTIMETER_CSV_COLUMNS)
+        for name in CSV_COLUMNS
+            .iter()
+            .chain(&VEHICLE_CSV_COLUMNS)
+            .chain(&IMU_CSV_COLUMNS)
+            .chain(&ALTIMETER_CSV_COLUMNS)
+            .chain(&THERMAL_CSV_COLUMNS)
         {
             assert!(SignalRef::find(name).is_some(), "{name}");
         }
@@ -520,6 +541,15 @@ mod tests {
         assert!((read("gimbal.yaw_true_deg") + 0.02f64.to_degrees()).abs() < 1e-12);
         // Without a vehicle its quantities read 0.
         assert_eq!(read("vehicle.thrust_n"), 0.0);
+        let mut heated = snapshot();
+        heated.ema[0].winding_temperature_c = 61.5;
+        heated.ema[0].inverter_losses.total_w = 12.25;
+        heated.ema[1].motor_loss_w = 3.5;
+        let read_heated = |name: &str| SignalRef::find(name).unwrap().value(&heated);
+        assert_eq!(read_heated("ema1.winding_temperature_c"), 61.5);
+        assert_eq!(read_heated("ema1.inverter_loss_w"), 12.25);
+        assert_eq!(read_heated("ema2.motor_loss_w"), 3.5);
+        assert_eq!(read_heated("ema2.winding_temperature_c"), 0.0);
         assert!(SignalRef::find("vehicle.thrust_n").unwrap().needs_vehicle());
         assert!(SignalRef::find("ema3.stroke_true_m").is_none());
         // The GNC sensors' readings, and their validity as 0 or 1.
