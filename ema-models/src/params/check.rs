@@ -87,6 +87,15 @@ pub(crate) fn share(field: &str, value: f64) -> Result<(), ParamError> {
     }
 }
 
+/// A finite value: the declared ranges let a NaN through (it compares false with both bounds).
+pub(crate) fn finite(field: &str, value: f64) -> Result<(), ParamError> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(ParamError::new(field, format!("must be a finite number, got {value}")))
+    }
+}
+
 pub(crate) fn non_negative(field: &str, value: f64) -> Result<(), ParamError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())

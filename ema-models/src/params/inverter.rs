@@ -3,6 +3,7 @@
 
 use serde::Deserialize;
 
+use super::check::finite;
 use super::{ranges, ParamError};
 
 /// `[actuator.inverter]`: conduction and switching figures of one leg's devices (each leg an
@@ -57,11 +58,6 @@ impl InverterParams {
             ("reference_current_a", self.reference_current_a),
             ("switching_frequency_hz", self.switching_frequency_hz),
         ];
-        for (field, v) in fields {
-            if !v.is_finite() {
-                return Err(ParamError::new(field, format!("must be a finite number, got {v}")));
-            }
-        }
-        Ok(())
+        fields.into_iter().try_for_each(|(field, v)| finite(field, v))
     }
 }

@@ -3,6 +3,7 @@
 
 use serde::Deserialize;
 
+use super::check::finite;
 use super::{ranges, ParamError};
 
 /// A loss that heats a node.
@@ -83,19 +84,12 @@ impl ThermalParams {
     pub fn validate(&self) -> Result<(), ParamError> {
         ranges(self)?;
         // The ranges let a NaN through (it compares false with both bounds).
-        let finite = |field: String, v: f64| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                Err(ParamError::new(field, format!("must be a finite number, got {v}")))
-            }
-        };
-        finite("ambient_temperature_c".into(), self.ambient_temperature_c)?;
-        finite("resistance_temperature_coefficient_per_k".into(), self.resistance_temperature_coefficient_per_k)?;
-        finite("resistance_reference_temperature_c".into(), self.resistance_reference_temperature_c)?;
+        finite("ambient_temperature_c", self.ambient_temperature_c)?;
+        finite("resistance_temperature_coefficient_per_k", self.resistance_temperature_coefficient_per_k)?;
+        finite("resistance_reference_temperature_c", self.resistance_reference_temperature_c)?;
         for (i, n) in self.node.iter().enumerate() {
-            finite(format!("node[{i}].capacitance_j_per_k"), n.capacitance_j_per_k)?;
-            finite(format!("node[{i}].resistance_k_per_w"), n.resistance_k_per_w)?;
+            finite(&format!("node[{i}].capacitance_j_per_k"), n.capacitance_j_per_k)?;
+            finite(&format!("node[{i}].resistance_k_per_w"), n.resistance_k_per_w)?;
         }
         let index = |name: &str| self.node.iter().position(|n| n.name == name);
         for (i, n) in self.node.iter().enumerate() {
