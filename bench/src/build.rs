@@ -66,7 +66,8 @@ pub fn build_bench(config: &BenchConfig, inputs: BuildInputs) -> Result<TvcBench
     let key_error =
         |e: ParamError| ConfigError::Key { file: inputs.config_name.to_string(), key: e.field, reason: e.reason };
     let protocol = build_protocol(c, inputs)?;
-    let mechanics = new_mechanics(&c.stand, c.vehicle.as_ref(), &c.actuator_params()).map_err(key_error)?;
+    let mut mechanics = new_mechanics(&c.stand, c.vehicle.as_ref(), &c.actuator_params()).map_err(key_error)?;
+    mechanics.set_electrical_substeps(c.loop_.electrical_substeps);
     check_step(c, mechanics.as_ref()).map_err(key_error)?;
     let mut sensors = [ActuatorSensors::default(), ActuatorSensors::default()];
     for (k, (slot, a)) in sensors.iter_mut().zip(&c.actuator).enumerate() {
@@ -170,9 +171,34 @@ pub fn build_protocol(c: &BenchConfig, inputs: BuildInputs) -> Result<Box<dyn Pr
     Ok(Box::new(MappedProtocol::new(inputs.database.clone(), &mapping, ctx)?))
 }
 
-/// The physics step must resolve the stiffest mode of the chosen models.
+/// The physics step must resolve the stiffest mechanical mode of the chosen models, and the
+/// electrical step (the physics step over `loop.electrical_substeps`) their drives.
 fn check_step(c: &BenchConfig, mechanics: &dyn Mechanics) -> Result<(), ParamError> {
     let step_s = c.loop_.period_s / f64::from(c.loop_.substeps);
+    let n = c.loop_.electrical_substeps;
+    let electrical_step_s = step_s / f64::from(n);
+    if let Some((max_s, limited_by)) = mechanics.max_electrical_step_s() {
+        if electrical_step_s > max_s {
+            let needed = (step_s / max_s).ceil();
+            let (key, fix) = if n == 1 {
+                let substeps = (c.loop_.period_s / max_s).ceil();
+                ("loop.substeps", format!("substeps >= {substeps} at period {} s, or loop.electrical_substeps >= {needed} to step the drives alone that finely", c.loop_.period_s))
+            } else {
+                (
+                    "loop.electrical_substeps",
+                    format!("electrical_substeps >= {needed} at a physics step of {:.1} us", step_s * 1e6),
+                )
+            };
+            return Err(ParamError::new(
+                key,
+                format!(
+                    "an electrical step of {:.3} us is too large for {limited_by}: the largest step allowed is {:.3} us ({fix})",
+                    electrical_step_s * 1e6,
+                    max_s * 1e6,
+                ),
+            ));
+        }
+    }
     let (max_step_s, limited_by) = mechanics.max_step_s();
     if step_s <= max_step_s {
         return Ok(());

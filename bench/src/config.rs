@@ -95,6 +95,13 @@ pub struct LoopConfig {
     /// Physics substeps per period.
     #[garde(range(min = 1, max = 1000))]
     pub substeps: u32,
+    /// Electrical steps per physics substep (the multi-rate split): the drives and the
+    /// motors' windings take this many equal steps in each physics substep, the
+    /// controllers, transmissions, gimbal and vehicle one (docs/models.md, "Multi-rate
+    /// physics"). 1, the default, is a single rate.
+    #[serde(default = "one")]
+    #[garde(range(min = 1, max = 1000))]
+    pub electrical_substeps: u32,
     /// Default clock.
     #[garde(skip)]
     pub clock: ClockKind,
@@ -112,6 +119,10 @@ pub struct LoopConfig {
     #[schemars(with = "String", regex(pattern = r"^(skip|halt|allow [0-9]+)$"))]
     #[garde(skip)]
     pub overrun_policy: OverrunPolicy,
+}
+
+fn one() -> u32 {
+    1
 }
 
 fn overrun_policy<'de, D: serde::Deserializer<'de>>(d: D) -> Result<OverrunPolicy, D::Error> {

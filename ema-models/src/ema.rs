@@ -9,12 +9,12 @@
 //! matter (torque re-enabled, a fault switched) are detected here against the last input.
 
 use crate::controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
-use crate::inverter::Inverter;
+use crate::inverter::{Inverter, InverterLosses};
 use crate::motor::{MotorModel, Phase};
 use crate::params::{EmaParams, ParamError};
 use crate::pde::PdeModel;
 use crate::ports::{
-    Coupling, DriveOutput, LoadPort, Motor, MotorLosses, PowerDrive, ShaftState, StrokeState, Transmission,
+    Coupling, DriveOutput, LoadPort, Motor, MotorLosses, MotorOutput, PowerDrive, ShaftState, StrokeState, Transmission,
 };
 use crate::thermal::ThermalNetwork;
 use crate::transmission::TransmissionModel;
@@ -66,6 +66,16 @@ pub struct EmaOutputs {
     pub limited: bool,
 }
 
+/// The fastest rate each of an actuator's two steps must resolve, rad/s (0 when none),
+/// with what sets it (see [`Ema::step_rates`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepRates {
+    /// What the electrical step (drive, windings) must resolve.
+    pub electrical: (f64, &'static str),
+    /// What the physics step (controller, transmission, load) must resolve.
+    pub mechanical: (f64, &'static str),
+}
+
 /// An electro-mechanical actuator built from its component models.
 #[derive(Clone, Copy, Debug)]
 pub struct Ema {
@@ -87,6 +97,11 @@ pub struct Ema {
     thermal: Option<ThermalNetwork>,
     /// The inverter's losses (voltage-fed drives with device figures).
     inverter: Option<Inverter>,
+    /// Electrical steps per physics step (the multi-rate split; 1: single rate).
+    electrical_substeps: u32,
+    /// The load's stroke acceleration over the last physics step, m/s² (the split
+    /// extrapolates the load's motion with it).
+    stroke_accel_m_s2: f64,
 }
 
 /// What drives the actuator this step: exactly one source.
@@ -187,6 +202,8 @@ impl Ema {
                 .as_ref()
                 .zip(params.pde.current_loops())
                 .map(|(inv, loops)| Inverter::new(inv, loops.dc_bus_voltage_v)),
+            electrical_substeps: 1,
+            stroke_accel_m_s2: 0.0,
         })
     }
 
@@ -265,36 +282,10 @@ impl Ema {
     /// bypassed, `stroke_cmd_m` keeps reporting the last stroke command.
     pub fn drive(&mut self, input: &EmaInput, load: StrokeState, dt: f64) -> LoadPort {
         self.take_switches(input);
-        let pole_pairs = self.motor.pole_pairs();
-        let idle = ControllerOutput { torque_demand_n_m: 0.0, speed_ref_rad_s: 0.0, limited: false };
         if let EmaDemand::Stroke { stroke_m } = input.demand {
             self.out.stroke_cmd_m = stroke_m;
         }
-        let control = match input.demand {
-            _ if !self.torque_enabled => idle,
-            EmaDemand::Stroke { stroke_m } => self.controller.step(
-                ControllerInput {
-                    stroke_cmd_m: stroke_m,
-                    stroke_m: load.stroke_m,
-                    motor_speed_rad_s: self.shaft.speed_rad_s,
-                },
-                dt,
-            ),
-            EmaDemand::MotorTorque { torque_n_m } => {
-                ControllerOutput { torque_demand_n_m: torque_n_m, speed_ref_rad_s: 0.0, limited: false }
-            }
-            EmaDemand::VoltageDq { .. } | EmaDemand::VoltageAbc { .. } => idle,
-        };
-        let feed = match (self.torque_enabled, input.demand, pole_pairs) {
-            _ if self.faults.winding_short && pole_pairs.is_some() => DriveOutput::PhaseVoltages { volts: [0.0; 3] },
-            (true, EmaDemand::VoltageDq { volts_dq }, Some(pole_pairs)) => DriveOutput::PhaseVoltages {
-                volts: crate::dq::dq_to_abc_at(volts_dq, (pole_pairs * self.shaft.angle_rad).sin_cos()),
-            },
-            (true, EmaDemand::VoltageAbc { volts_abc }, Some(_)) => DriveOutput::PhaseVoltages { volts: volts_abc },
-            _ => self.pde.step(control.torque_demand_n_m, self.motor.feedback(self.shaft), dt),
-        };
-        let motor = self.motor.step(feed, self.shaft, dt);
-        self.coupling = self.transmission.couple(motor.torque_n_m, self.motor.rotor_inertia_kg_m2(), self.shaft, load);
+        let (control, motor, inverter_losses) = self.actuate(input, load, dt);
         self.out.torque_demand_n_m = control.torque_demand_n_m;
         self.out.motor_torque_n_m = motor.torque_n_m;
         // Amplitude-invariant: a balanced set of amplitude A has Σ i² = 1.5·A².
@@ -304,10 +295,7 @@ impl Ema {
         self.out.electrical_power_w = motor.electrical_power_w;
         self.out.motor_losses = motor.losses;
         self.out.motor_loss_w = motor.losses.total_w;
-        self.out.inverter_losses = match (&self.inverter, feed) {
-            (Some(inv), DriveOutput::PhaseVoltages { volts }) => inv.losses(motor.phase_currents_a, volts),
-            _ => Default::default(),
-        };
+        self.out.inverter_losses = inverter_losses;
         if let Some(net) = &mut self.thermal {
             // The step's losses heat the network; the winding's new temperature sets the
             // resistance of the next step.
@@ -338,13 +326,170 @@ impl Ema {
         }
     }
 
+    /// The actuator over the physics step `dt`, up to the force it puts on the load: in one
+    /// step, or in `electrical_substeps` equal steps (the multi-rate split). Split, each
+    /// step runs the controller, the drive, the windings, the screw's coupling and (through a
+    /// compliant screw) the rotor on the load's motion extrapolated from the physics step's
+    /// start (its stroke advancing at the start's rate: the load moves at the physics step);
+    /// a rigid screw's rotor, which moves with the load, follows the same extrapolation. The
+    /// load gets the steps' mean force; the power and losses are means over the step too,
+    /// the currents and the torque demand those at its end; a limit in any step counts.
+    fn actuate(
+        &mut self,
+        input: &EmaInput,
+        load: StrokeState,
+        dt: f64,
+    ) -> (ControllerOutput, MotorOutput, InverterLosses) {
+        let n = self.electrical_substeps;
+        let rotor_inertia = self.motor.rotor_inertia_kg_m2();
+        if n == 1 {
+            let control = self.control(input.demand, load, self.shaft, dt);
+            let (motor, inverter) = self.electrical_step(input.demand, control.torque_demand_n_m, self.shaft, dt);
+            self.coupling = self.transmission.couple(motor.torque_n_m, rotor_inertia, self.shaft, load);
+            return (control, motor, inverter);
+        }
+        let h = dt / f64::from(n);
+        let rigid = matches!(self.transmission, TransmissionModel::Rigid(_));
+        let (mut motor, mut inverter) = (MotorOutput::default(), InverterLosses::default());
+        let mut control = ControllerOutput::default();
+        let mut coupling = Coupling::default();
+        let (mut limited, mut stick_loss_j) = (false, 0.0);
+        let start = self.shaft;
+        for j in 0..n {
+            let tau = f64::from(j) * h;
+            let at = self.extrapolate(load, tau);
+            if rigid {
+                self.shaft = ShaftState { angle_rad: start.angle_rad + start.speed_rad_s * tau, ..start };
+            }
+            let shaft = self.shaft;
+            control = self.control(input.demand, at, shaft, h);
+            limited |= control.limited;
+            let (m, i) = self.electrical_step(input.demand, control.torque_demand_n_m, shaft, h);
+            let c = self.transmission.couple(m.torque_n_m, rotor_inertia, shaft, at);
+            if !rigid {
+                let next = self.extrapolate(load, tau + h);
+                self.shaft = self.transmission.advance(&c, m.torque_n_m, rotor_inertia, shaft, next, h);
+                stick_loss_j += self.transmission.last_step_extra_loss_j();
+            }
+            motor.torque_n_m += m.torque_n_m;
+            motor.electrical_power_w += m.electrical_power_w;
+            add_losses(&mut motor.losses, &m.losses);
+            motor.phase_currents_a = m.phase_currents_a;
+            inverter.igbt_conduction_w += i.igbt_conduction_w;
+            inverter.diode_conduction_w += i.diode_conduction_w;
+            inverter.switching_w += i.switching_w;
+            inverter.total_w += i.total_w;
+            coupling.port.force_n += c.port.force_n;
+            coupling.port.rigid_mass_kg = c.port.rigid_mass_kg;
+            coupling.rotor_load_torque_n_m += c.rotor_load_torque_n_m;
+            coupling.loss_power_w += c.loss_power_w;
+        }
+        if rigid {
+            self.shaft = start;
+        }
+        let w = 1.0 / f64::from(n);
+        motor.torque_n_m *= w;
+        motor.electrical_power_w *= w;
+        scale_losses(&mut motor.losses, w);
+        for x in [&mut inverter.igbt_conduction_w, &mut inverter.diode_conduction_w, &mut inverter.switching_w] {
+            *x *= w;
+        }
+        inverter.total_w *= w;
+        coupling.port.force_n *= w;
+        coupling.rotor_load_torque_n_m *= w;
+        coupling.loss_power_w = (coupling.loss_power_w + stick_loss_j / h) * w;
+        self.coupling = coupling;
+        control.limited = limited;
+        (control, motor, inverter)
+    }
+
+    /// The load's motion `tau` into a physics step that starts at `load`, at the
+    /// acceleration of the step before.
+    #[inline]
+    fn extrapolate(&self, load: StrokeState, tau: f64) -> StrokeState {
+        let a = self.stroke_accel_m_s2;
+        StrokeState {
+            stroke_m: load.stroke_m + (load.stroke_rate_m_s + 0.5 * a * tau) * tau,
+            stroke_rate_m_s: load.stroke_rate_m_s + a * tau,
+        }
+    }
+
+    /// The controller's step of `dt` on the measured load and shaft motion (bypassed by a
+    /// board's torque or voltage demand, idle while the torque is disabled).
+    #[inline]
+    fn control(&mut self, demand: EmaDemand, load: StrokeState, shaft: ShaftState, dt: f64) -> ControllerOutput {
+        let idle = ControllerOutput { torque_demand_n_m: 0.0, speed_ref_rad_s: 0.0, limited: false };
+        match demand {
+            _ if !self.torque_enabled => idle,
+            EmaDemand::Stroke { stroke_m } => self.controller.step(
+                ControllerInput {
+                    stroke_cmd_m: stroke_m,
+                    stroke_m: load.stroke_m,
+                    motor_speed_rad_s: shaft.speed_rad_s,
+                },
+                dt,
+            ),
+            EmaDemand::MotorTorque { torque_n_m } => {
+                ControllerOutput { torque_demand_n_m: torque_n_m, speed_ref_rad_s: 0.0, limited: false }
+            }
+            EmaDemand::VoltageDq { .. } | EmaDemand::VoltageAbc { .. } => idle,
+        }
+    }
+
+    /// One electrical step of `dt` at the shaft motion `shaft`: the drive's (or the
+    /// board's) feed, the motor's windings, the inverter's losses.
+    #[inline]
+    fn electrical_step(
+        &mut self,
+        demand: EmaDemand,
+        torque_demand_n_m: f64,
+        shaft: ShaftState,
+        dt: f64,
+    ) -> (MotorOutput, InverterLosses) {
+        let pole_pairs = self.motor.pole_pairs();
+        let feed = match (self.torque_enabled, demand, pole_pairs) {
+            _ if self.faults.winding_short && pole_pairs.is_some() => DriveOutput::PhaseVoltages { volts: [0.0; 3] },
+            (true, EmaDemand::VoltageDq { volts_dq }, Some(pole_pairs)) => DriveOutput::PhaseVoltages {
+                volts: crate::dq::dq_to_abc_at(volts_dq, (pole_pairs * shaft.angle_rad).sin_cos()),
+            },
+            (true, EmaDemand::VoltageAbc { volts_abc }, Some(_)) => DriveOutput::PhaseVoltages { volts: volts_abc },
+            _ => self.pde.step(torque_demand_n_m, self.motor.feedback(shaft), dt),
+        };
+        let motor = self.motor.step(feed, shaft, dt);
+        let inverter = match (&self.inverter, feed) {
+            (Some(inv), DriveOutput::PhaseVoltages { volts }) => inv.losses(motor.phase_currents_a, volts),
+            _ => InverterLosses::default(),
+        };
+        (motor, inverter)
+    }
+
+    /// Electrical steps per physics step (1: single rate). The controller, the drive, the
+    /// windings and the inverter take that many equal steps in each [`Ema::drive`]; the
+    /// transmission and the thermal network one.
+    pub fn electrical_substeps(&self) -> u32 {
+        self.electrical_substeps
+    }
+
+    /// Set the electrical steps per physics step (at least 1).
+    pub fn set_electrical_substeps(&mut self, n: u32) {
+        self.electrical_substeps = n.max(1);
+    }
+
     /// Second half: the load's stroke acceleration during the step and its motion at the end.
     pub fn complete(&mut self, stroke_accel_m_s2: f64, load_after: StrokeState, dt: f64) {
         let rotor_inertia = self.motor.rotor_inertia_kg_m2();
         let torque = self.out.motor_torque_n_m;
-        self.shaft = self.transmission.advance(&self.coupling, torque, rotor_inertia, self.shaft, load_after, dt);
+        let split = self.electrical_substeps > 1;
+        // Split, a compliant screw's rotor has taken its steps in `actuate` (and its stick
+        // losses are in the coupling's); a rigid screw's follows the load here.
+        let mut extra_loss_j = 0.0;
+        if !split || matches!(self.transmission, TransmissionModel::Rigid(_)) {
+            self.shaft = self.transmission.advance(&self.coupling, torque, rotor_inertia, self.shaft, load_after, dt);
+            extra_loss_j = self.transmission.last_step_extra_loss_j();
+        }
         self.out.force_n = self.coupling.port.force_at(stroke_accel_m_s2);
-        self.out.transmission_loss_w = self.coupling.loss_power_w + self.transmission.last_step_extra_loss_j() / dt;
+        self.stroke_accel_m_s2 = stroke_accel_m_s2;
+        self.out.transmission_loss_w = self.coupling.loss_power_w + extra_loss_j / dt;
         self.out.stroke_m = load_after.stroke_m;
         self.out.stroke_rate_m_s = load_after.stroke_rate_m_s;
         self.out.motor_angle_rad = self.shaft.angle_rad;
@@ -363,14 +508,26 @@ impl Ema {
     }
 
     /// Fastest rate the step size must resolve against a load of mass `load_mass_kg` along
-    /// the stroke, rad/s (0 when none), and what sets it: the transmission's highest natural
-    /// frequency, the drive's sampled loop or carrier, or the controller's speed loop (its
-    /// gain over the inertia the rotor moves at once: the whole reflected load through a
-    /// rigid screw, the rotor alone on a compliant one).
+    /// the stroke when the drive runs at the physics step (single rate), rad/s (0 when
+    /// none), and what sets it: the faster of [`Ema::step_rates`]'s two.
     pub fn fastest_rate_rad_s(&self, load_mass_kg: f64) -> (f64, &'static str) {
+        let r = self.step_rates(load_mass_kg);
+        if r.electrical.0 > r.mechanical.0 {
+            r.electrical
+        } else {
+            r.mechanical
+        }
+    }
+
+    /// The fastest rates each step must resolve against a load of mass `load_mass_kg` along
+    /// the stroke, rad/s (0 when none), with what sets them. The electrical step: the
+    /// drive's sampled current loop or PWM carrier. The physics step: the transmission's
+    /// highest natural frequency and the controller's speed loop (its gain over the inertia
+    /// the rotor moves at once: the whole reflected load through a rigid screw, the rotor
+    /// alone on a compliant one), sampled at the physics step.
+    pub fn step_rates(&self, load_mass_kg: f64) -> StepRates {
         let rotor = self.motor.rotor_inertia_kg_m2();
-        let mechanical = (self.transmission.highest_frequency_rad_s(rotor, load_mass_kg), "transmission mode");
-        let drive = self.pde.fastest_rate_rad_s();
+        let mode = (self.transmission.highest_frequency_rad_s(rotor, load_mass_kg), "transmission mode");
         let moved = match self.transmission {
             TransmissionModel::Rigid(_) => {
                 let n = self.transmission.ratio_rad_per_m();
@@ -379,7 +536,10 @@ impl Ema {
             TransmissionModel::Compliant(_) => rotor,
         };
         let speed_loop = (self.controller.gains().speed_p / moved, "speed loop sampled at the step");
-        [drive, speed_loop].into_iter().fold(mechanical, |worst, r| if r.0 > worst.0 { r } else { worst })
+        StepRates {
+            electrical: self.pde.fastest_rate_rad_s(),
+            mechanical: if speed_loop.0 > mode.0 { speed_loop } else { mode },
+        }
     }
 
     /// Energy stored in the motor (windings' magnetic energy, cogging potential), J.
@@ -390,6 +550,23 @@ impl Ema {
     /// The latest outputs.
     pub fn outputs(&self) -> EmaOutputs {
         self.out
+    }
+}
+
+/// `sum += part`, each loss.
+fn add_losses(sum: &mut MotorLosses, part: &MotorLosses) {
+    sum.copper_w += part.copper_w;
+    sum.core_w += part.core_w;
+    sum.friction_w += part.friction_w;
+    sum.magnet_w += part.magnet_w;
+    sum.fault_w += part.fault_w;
+    sum.total_w += part.total_w;
+}
+
+/// Each loss times `w`.
+fn scale_losses(l: &mut MotorLosses, w: f64) {
+    for x in [&mut l.copper_w, &mut l.core_w, &mut l.friction_w, &mut l.magnet_w, &mut l.fault_w, &mut l.total_w] {
+        *x *= w;
     }
 }
 

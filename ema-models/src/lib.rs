@@ -28,7 +28,7 @@ pub mod thermal;
 pub mod transmission;
 
 pub use controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
-pub use ema::{Ema, EmaDemand, EmaInput, EmaOutputs, LineFaults};
+pub use ema::{Ema, EmaDemand, EmaInput, EmaOutputs, LineFaults, StepRates};
 pub use motor::{MotorModel, Phase, PmsmDq};
 pub use params::{
     ranges, Backlash, Compliance, CompliantScrewParams, ControllerParams, DryFriction, EmaParams,

@@ -118,6 +118,33 @@ fn a_step_too_coarse_for_the_pwm_carrier_is_refused() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The multi-rate split: the PWM chain at a 50 µs physics step with 50 electrical steps
+/// of 1 µs runs; with 5 electrical steps (10 µs) it is refused on `loop.electrical_substeps`,
+/// naming the carrier and the largest electrical step, 0.2/(2π·20 kHz) = 1.59 µs.
+#[test]
+fn the_split_pwm_chain_runs_and_a_coarse_electrical_step_is_refused() {
+    let dir = std::env::temp_dir().join(format!("tvc-hil-split-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("split.toml");
+    let shipped =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/callisto-pwm.toml")).unwrap();
+    let split = |n: u32| shipped.replacen("substeps = 1000 ", &format!("substeps = 20\nelectrical_substeps = {n} "), 1);
+    assert_ne!(split(50), shipped, "the shipped PWM config's substeps line changed");
+    std::fs::write(&path, split(5)).unwrap();
+    let (code, _, err) = run(&["run", "--config", path.to_str().unwrap(), "--duration", "0.01"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("loop.electrical_substeps") && err.contains("PWM carrier"), "{err}");
+    let allowed: f64 =
+        err.split("largest step allowed is ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let expected_us = 0.2 / (std::f64::consts::TAU * 20e3) * 1e6;
+    assert!((allowed - expected_us).abs() < 0.005, "{allowed} us vs {expected_us}");
+    std::fs::write(&path, split(50)).unwrap();
+    let (code, out, err) = run(&["run", "--config", path.to_str().unwrap(), "--clock", "stepped", "--duration", "0.5"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("run: 500 cycles") && out.contains("0 bad CRC") && out.contains("0 E2E errors"), "{out}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// The shipped switched-drive configuration (PDE 4 / motor 3 / transmission 6, 1 µs step)
 /// flies the stand-in's profile with clean E2E in both directions.
 #[test]

@@ -46,11 +46,18 @@ fn steps(default: usize) -> usize {
 }
 
 fn measure(name: &str, config: &Shipped, dt: f64) {
+    measure_split(name, config, dt, 1);
+}
+
+/// As [`measure`], with the actuators split into `electrical_substeps` electrical steps per
+/// physics substep (`loop.electrical_substeps`); the time is per physics substep.
+fn measure_split(name: &str, config: &Shipped, dt: f64, electrical_substeps: u32) {
     if !selected(name) {
         return;
     }
     let mut stand =
         new_mechanics(&config.stand, config.vehicle.as_ref(), &config.actuators()).expect("valid bench config");
+    stand.set_electrical_substeps(electrical_substeps);
     let q_cmd = Vector2::new(1.0f64.to_radians(), -0.5f64.to_radians());
     let cmd = strokes_from_angles(stand.geometry(), q_cmd);
     let steps = steps(200_000);
@@ -88,6 +95,11 @@ fn main() {
         t.slosh_modes = 3;
     }
     measure("vehicle, 2 tanks x 3 modes + PDE 3 / motor 3 / trans. 6", &three_modes, 1e-4);
+    // The multi-rate split (issue 16): the PWM chain's actuators at 1 µs inside a 50 µs
+    // physics substep, on the stand and on the flight vehicle (configs/callisto-flight-pwm.toml).
+    measure_split("split 50 x 1 us: PDE 4 / motor 3 / trans. 6", &pwm, 5e-5, 50);
+    let flight_pwm = shipped("callisto-flight-pwm.toml");
+    measure_split("split 50 x 1 us: vehicle, 2 tanks + PDE 4 / motor 3 / trans. 6", &flight_pwm, 5e-5, 50);
     // The landing vehicle (issue 14) with the hifi actuators: two tanks, four multibody legs
     // and five contact points (four leg tips and the nozzle exit) on a ground, RCS. Two
     // phases: the legs deploying (each leg a free degree of freedom, the contacts evaluated

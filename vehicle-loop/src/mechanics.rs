@@ -8,7 +8,7 @@ use ema_models::{Ema, EmaInput, EmaOutputs, ParamError};
 use nalgebra::Vector2;
 
 use crate::gimbal::ActuatorGeometry;
-use crate::mount::ActuatorMount;
+use crate::mount::{ActuatorMount, Multibody};
 use crate::params::{ActuatorParams, StandParams};
 use crate::stand::TestStand;
 use crate::vehicle::VehicleParams;
@@ -44,6 +44,16 @@ pub trait Mechanics: std::fmt::Debug + Send {
         self.mount().max_step_s()
     }
 
+    /// Largest electrical step (drive and windings), s, and what sets it; `None` when no
+    /// drive has a rate to resolve ([`ActuatorMount::max_electrical_step_s`]).
+    fn max_electrical_step_s(&self) -> Option<(f64, String)> {
+        self.mount().max_electrical_step_s()
+    }
+
+    /// Electrical steps per physics step for both actuators (the multi-rate split: the
+    /// drives and windings step `n` times in each physics step; 1 is a single rate).
+    fn set_electrical_substeps(&mut self, n: u32);
+
     /// Actuator geometry.
     fn geometry(&self) -> &[ActuatorGeometry; 2] {
         self.mount().geometry()
@@ -74,6 +84,10 @@ impl Mechanics for TestStand {
         self.advance(inputs, dt);
     }
 
+    fn set_electrical_substeps(&mut self, n: u32) {
+        self.actuator_mount().set_electrical_substeps(n);
+    }
+
     fn angles_rad(&self) -> Vector2<f64> {
         self.deflection_rad()
     }
@@ -87,6 +101,10 @@ impl Mechanics for Vehicle {
     /// The multibody with its actuators; then the tanks drain.
     fn step(&mut self, inputs: &[EmaInput; 2], dt: f64) {
         self.advance(inputs, dt);
+    }
+
+    fn set_electrical_substeps(&mut self, n: u32) {
+        self.actuator_mount().set_electrical_substeps(n);
     }
 
     fn angles_rad(&self) -> Vector2<f64> {

@@ -128,19 +128,50 @@ impl ActuatorMount {
     /// Largest physics step that resolves the mount's stiffest mode (the gimbal hard stops,
     /// or an actuator's fastest rate at its load mass), s, with the name of what sets it.
     /// Semi-implicit Euler is stable up to ω·dt = 2; we ask ω·dt ≤ 0.2, where its frequency
-    /// error is below 0.2% (error ≈ (ω·dt)²/24).
+    /// error is below 0.2% (error ≈ (ω·dt)²/24). An actuator's electrical rates (its drive)
+    /// are resolved by its electrical step, the physics step over its electrical substeps.
     pub fn max_step_s(&self) -> (f64, String) {
         let mut worst = (
             OMEGA_DT / (self.hard_stop.stiffness_n_m_per_rad / self.stop_inertia_kg_m2).sqrt(),
             "the gimbal hard stops".to_string(),
         );
         for (k, (ema, load_mass)) in self.emas.iter().zip(&self.load_mass_kg).enumerate() {
-            let (omega, what) = ema.fastest_rate_rad_s(*load_mass);
-            if omega > 0.0 && OMEGA_DT / omega < worst.0 {
-                worst = (OMEGA_DT / omega, format!("actuator[{k}]'s {what} ({omega:.0} rad/s)"));
+            let rates = ema.step_rates(*load_mass);
+            let n = ema.electrical_substeps();
+            for ((omega, what), steps) in [(rates.mechanical, 1), (rates.electrical, n)] {
+                let limit = f64::from(steps) * OMEGA_DT / omega;
+                if omega > 0.0 && limit < worst.0 {
+                    let per = if steps > 1 {
+                        format!(" at {steps} electrical steps per physics step")
+                    } else {
+                        String::new()
+                    };
+                    worst = (limit, format!("actuator[{k}]'s {what} ({omega:.0} rad/s){per}"));
+                }
             }
         }
         worst
+    }
+
+    /// Largest electrical step (the drive's and the windings' step) that resolves the
+    /// actuators' fastest electrical rate, s, with what sets it; `None` when no drive has one.
+    pub fn max_electrical_step_s(&self) -> Option<(f64, String)> {
+        let mut worst: Option<(f64, String)> = None;
+        for (k, ema) in self.emas.iter().enumerate() {
+            let (omega, what) = ema.step_rates(0.0).electrical;
+            if omega > 0.0 && worst.as_ref().is_none_or(|w| OMEGA_DT / omega < w.0) {
+                worst = Some((OMEGA_DT / omega, format!("actuator[{k}]'s {what} ({omega:.0} rad/s)")));
+            }
+        }
+        worst
+    }
+
+    /// Electrical steps per physics step for both actuators (the multi-rate split; 1 is a
+    /// single rate).
+    pub fn set_electrical_substeps(&mut self, n: u32) {
+        for ema in &mut self.emas {
+            ema.set_electrical_substeps(n);
+        }
     }
 
     /// Nozzle inertia about the gimbal, nozzle axes, kg·m².
