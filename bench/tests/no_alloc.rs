@@ -127,6 +127,15 @@ fn the_cycle_allocates_nothing_with_the_flying_vehicle() {
     assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
 }
 
+/// The multi-rate split (the switched drives at 1 µs inside the flying vehicle's 50 µs
+/// physics step) allocates nothing per cycle either.
+#[test]
+fn the_cycle_allocates_nothing_with_the_split_switched_drives_on_the_vehicle() {
+    let short = allocations_in_run("callisto-flight-pwm.toml", 100);
+    let long = allocations_in_run("callisto-flight-pwm.toml", 1000);
+    assert_eq!(long, short, "{} allocations more in 900 more cycles", long.saturating_sub(short));
+}
+
 /// The landing vehicle (legs deploying, contacts, the commanded engine, RCS, the landing
 /// frames and columns) allocates nothing per cycle either.
 #[test]
