@@ -18,17 +18,18 @@
 use ema_models::{PdeParams, TransmissionParams};
 use nalgebra::Vector2;
 use vehicle_loop::gimbal::strokes_from_angles;
-use vehicle_loop::mechanics::{stroke_inputs, Mechanics};
-use vehicle_loop::stand::TestStand;
+use vehicle_loop::mechanics::{new_mechanics, stroke_inputs};
 
 mod shipped;
 use shipped::Shipped;
 
-/// One sample per step: both strokes and both motor torques.
+/// One sample per step: both strokes and both motor torques, and the vehicle's body rates
+/// (zero on the stand).
 #[derive(Clone, Copy, Debug, Default)]
 struct Sample {
     stroke_m: [f64; 2],
     torque_n_m: [f64; 2],
+    rate_rad_s: [f64; 3],
 }
 
 /// A shipped configuration with its screws at level 3 (no dry friction, no backlash, ideal
@@ -50,7 +51,7 @@ fn continuous(name: &str) -> Shipped {
 /// A 5 Hz pitch sine of 2° and a yaw of 1°·(1 − cos), from rest, over 0.2 s, sampled every
 /// `step_s` (the physics step, split into `electrical_substeps`).
 fn manoeuvre(c: &Shipped, step_s: f64, electrical_substeps: u32) -> Vec<Sample> {
-    let mut stand = TestStand::new(&c.stand, &c.actuators()).expect("valid stand");
+    let mut stand = new_mechanics(&c.stand, c.vehicle.as_ref(), &c.actuators()).expect("valid mechanics");
     stand.set_electrical_substeps(electrical_substeps);
     let steps = (0.2 / step_s).round() as usize;
     let w = std::f64::consts::TAU * 5.0;
@@ -64,14 +65,15 @@ fn manoeuvre(c: &Shipped, step_s: f64, electrical_substeps: u32) -> Vec<Sample> 
             Sample {
                 stroke_m: [o[0].stroke_m, o[1].stroke_m],
                 torque_n_m: [o[0].motor_torque_n_m, o[1].motor_torque_n_m],
+                rate_rad_s: stand.vehicle().map_or([0.0; 3], |v| v.outputs().rate_b_rad_s),
             }
         })
         .collect()
 }
 
 /// Largest error of the split run against the single-rate one, as a fraction of the
-/// single-rate peak, for strokes and torques of both actuators.
-fn errors(c: &Shipped, fine_s: f64, n: u32) -> [[f64; 2]; 2] {
+/// single-rate peak, for strokes and torques of both actuators, and the body rates.
+fn errors(c: &Shipped, fine_s: f64, n: u32) -> ([[f64; 2]; 2], [f64; 3]) {
     let split = manoeuvre(c, fine_s * f64::from(n), n);
     let fine = manoeuvre(c, fine_s, 1);
     // The single-rate run over each physics step: its last stroke, its mean torque.
@@ -80,6 +82,7 @@ fn errors(c: &Shipped, fine_s: f64, n: u32) -> [[f64; 2]; 2] {
         .map(|w| Sample {
             stroke_m: w[w.len() - 1].stroke_m,
             torque_n_m: [0, 1].map(|k| w.iter().map(|s| s.torque_n_m[k]).sum::<f64>() / w.len() as f64),
+            rate_rad_s: w[w.len() - 1].rate_rad_s,
         })
         .collect();
     assert_eq!(single.len(), split.len());
@@ -88,11 +91,13 @@ fn errors(c: &Shipped, fine_s: f64, n: u32) -> [[f64; 2]; 2] {
         let err = single.iter().zip(&split).map(|(a, b)| (f(a) - f(b)).abs()).fold(0.0, f64::max);
         err / peak
     };
-    [0, 1].map(|k| [rel(&|s: &Sample| s.stroke_m[k]), rel(&|s: &Sample| s.torque_n_m[k])])
+    let rates = [0, 1, 2].map(|k| rel(&|s: &Sample| s.rate_rad_s[k]));
+    ([0, 1].map(|k| [rel(&|s: &Sample| s.stroke_m[k]), rel(&|s: &Sample| s.torque_n_m[k])]), rates)
 }
 
-fn check(name: &str, c: &Shipped, fine_s: f64, n: u32, torques_too: bool) {
-    for (k, [stroke, torque]) in errors(c, fine_s, n).into_iter().enumerate() {
+fn check(name: &str, c: &Shipped, fine_s: f64, n: u32, torques_too: bool) -> [f64; 3] {
+    let (actuators, rates) = errors(c, fine_s, n);
+    for (k, [stroke, torque]) in actuators.into_iter().enumerate() {
         println!(
             "{name}, {n} x {fine_s:e} s, EMA{}: stroke {:.3}%, mean torque {:.3}% of peak",
             k + 1,
@@ -104,6 +109,7 @@ fn check(name: &str, c: &Shipped, fine_s: f64, n: u32, torques_too: bool) {
             assert!(torque <= 5e-3, "{name} EMA{}: torque error {:.3}% of peak", k + 1, torque * 100.0);
         }
     }
+    rates
 }
 
 // The physics step is 50 µs in these tests: the split's error grows with it (the load sees
@@ -112,16 +118,28 @@ fn check(name: &str, c: &Shipped, fine_s: f64, n: u32, torques_too: bool) {
 
 #[test]
 fn the_pwm_drive_split_50_times_tracks_its_single_rate_solution() {
-    check("PDE 4 / motor 3 / screw 3", &continuous("callisto-pwm.toml"), 1e-6, 50, true);
+    let _ = check("PDE 4 / motor 3 / screw 3", &continuous("callisto-pwm.toml"), 1e-6, 50, true);
+}
+
+/// The flying vehicle (dry body, engine, two slosh pendulums) at the 50 µs physics step
+/// with the switched drives at 1 µs, against everything at 1 µs: strokes, torques and the
+/// body rates (the engine's Tail-Wags-Dog reaction and the thrust's) within 0.5% of peak.
+#[test]
+fn the_flying_vehicle_with_the_split_drives_tracks_its_single_rate_solution() {
+    let rates = check("vehicle + PDE 4 / motor 3 / screw 3", &continuous("callisto-flight-pwm.toml"), 1e-6, 50, true);
+    println!("body rates: {:.3}% {:.3}% {:.3}% of peak", rates[0] * 100.0, rates[1] * 100.0, rates[2] * 100.0);
+    for (axis, r) in ["x", "y", "z"].into_iter().zip(rates) {
+        assert!(r <= 5e-3, "body rate {axis}: error {:.3}% of peak", r * 100.0);
+    }
 }
 
 #[test]
 fn the_field_oriented_drive_split_5_times_tracks_its_single_rate_solution() {
-    check("PDE 3 / motor 3 / screw 3", &continuous("callisto-hifi.toml"), 1e-5, 5, true);
+    let _ = check("PDE 3 / motor 3 / screw 3", &continuous("callisto-hifi.toml"), 1e-5, 5, true);
 }
 
 #[test]
 fn the_shipped_chains_split_keep_their_strokes() {
-    check("callisto-pwm.toml", &shipped::load("callisto-pwm.toml"), 1e-6, 50, false);
-    check("callisto-hifi.toml", &shipped::load("callisto-hifi.toml"), 1e-5, 5, false);
+    let _ = check("callisto-pwm.toml", &shipped::load("callisto-pwm.toml"), 1e-6, 50, false);
+    let _ = check("callisto-hifi.toml", &shipped::load("callisto-hifi.toml"), 1e-5, 5, false);
 }
