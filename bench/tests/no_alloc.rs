@@ -127,7 +127,7 @@ fn the_cycle_allocates_nothing_with_the_flying_vehicle() {
     assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
 }
 
-/// The multi-rate split (the switched drives at 1 µs inside the flying vehicle's 50 µs
+/// The multi-rate split (the switched drives at 1.5625 µs inside the flying vehicle's 50 µs
 /// physics step) allocates nothing per cycle either.
 #[test]
 fn the_cycle_allocates_nothing_with_the_split_switched_drives_on_the_vehicle() {

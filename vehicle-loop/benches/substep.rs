@@ -96,10 +96,11 @@ fn main() {
     }
     measure("vehicle, 2 tanks x 3 modes + PDE 3 / motor 3 / trans. 6", &three_modes, 1e-4);
     // The multi-rate split (issue 16): the PWM chain's actuators at 1 µs inside a 50 µs
-    // physics substep, on the stand and on the flight vehicle (configs/callisto-flight-pwm.toml).
+    // physics substep on the stand, and at 1.5625 µs on the flight vehicle
+    // (configs/callisto-flight-pwm.toml).
     measure_split("split 50 x 1 us: PDE 4 / motor 3 / trans. 6", &pwm, 5e-5, 50);
     let flight_pwm = shipped("callisto-flight-pwm.toml");
-    measure_split("split 50 x 1 us: vehicle, 2 tanks + PDE 4 / motor 3 / trans. 6", &flight_pwm, 5e-5, 50);
+    measure_split("split 32 x 1.56 us: vehicle, 2 tanks + PDE 4 / motor 3 / trans. 6", &flight_pwm, 5e-5, 32);
     // The landing vehicle (issue 14) with the hifi actuators: two tanks, four multibody legs
     // and five contact points (four leg tips and the nozzle exit) on a ground, RCS. Two
     // phases: the legs deploying (each leg a free degree of freedom, the contacts evaluated

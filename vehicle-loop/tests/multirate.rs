@@ -126,7 +126,8 @@ fn the_pwm_drive_split_50_times_tracks_its_single_rate_solution() {
 /// body rates (the engine's Tail-Wags-Dog reaction and the thrust's) within 0.5% of peak.
 #[test]
 fn the_flying_vehicle_with_the_split_drives_tracks_its_single_rate_solution() {
-    let rates = check("vehicle + PDE 4 / motor 3 / screw 3", &continuous("callisto-flight-pwm.toml"), 1e-6, 50, true);
+    let rates =
+        check("vehicle + PDE 4 / motor 3 / screw 3", &continuous("callisto-flight-pwm.toml"), 1.5625e-6, 32, true);
     println!("body rates: {:.3}% {:.3}% {:.3}% of peak", rates[0] * 100.0, rates[1] * 100.0, rates[2] * 100.0);
     for (axis, r) in ["x", "y", "z"].into_iter().zip(rates) {
         assert!(r <= 5e-3, "body rate {axis}: error {:.3}% of peak", r * 100.0);
