@@ -464,8 +464,9 @@ impl Ema {
     }
 
     /// Electrical steps per physics step (1: single rate). The controller, the drive, the
-    /// windings and the inverter take that many equal steps in each [`Ema::drive`]; the
-    /// transmission and the thermal network one.
+    /// windings, the inverter, the screw's coupling and a compliant screw's rotor take that
+    /// many equal steps in each [`Ema::drive`] (see `actuate`); the load, a rigid screw's
+    /// rotor and the thermal network one.
     pub fn electrical_substeps(&self) -> u32 {
         self.electrical_substeps
     }
