@@ -112,13 +112,17 @@ pub(crate) fn print_summary(plan: &RunPlan, outcome: &RunOutcome) {
     let RunOutcome { report: r, rt, tracking: t, rx, tx_clamped, standin, vehicle: _, watchdog, faults } = outcome;
     let period = plan.config.loop_.period_s;
     println!(
-        "run: {} cycles ({:.3} s model time) on {}, {} clock, period {} ms, {} substeps; stopped: {:?}",
+        "run: {} cycles ({:.3} s model time) on {}, {} clock, period {} ms, {} substeps{}; stopped: {:?}",
         r.cycles,
         r.cycles as f64 * period,
         plan.iface,
         plan.clock.name(),
         period * 1e3,
         plan.config.loop_.substeps,
+        match plan.config.loop_.electrical_substeps {
+            1 => String::new(),
+            n => format!(" x {n} electrical steps"),
+        },
         r.stop_reason
     );
     println!(
