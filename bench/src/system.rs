@@ -241,6 +241,18 @@ impl TvcBench {
             VehicleCommand { throttle: if merged.throttle.is_finite() { merged.throttle } else { 0.0 }, ..merged };
     }
 
+    /// Act on one request as if it came valid off the bus: what a frame-less host (the FMU,
+    /// `tvc-fmu`) drives the bench by; a board's demand counts only at its actuator's cut
+    /// point, and a command is clamped to the gimbal range.
+    pub fn request(&mut self, inbound: Inbound) {
+        self.apply(inbound);
+    }
+
+    /// Everything the last cycle produced (what `signals.csv` and the frames read).
+    pub fn snapshot(&self) -> &Snapshot {
+        &self.snapshot
+    }
+
     /// Deflection recovered from the measured strokes, deg.
     pub fn measured_deg(&self) -> Vector2<f64> {
         Vector2::from(self.snapshot.gimbal_meas_deg)
