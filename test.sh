@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The test command of tvc-hil. On a Debian 12 machine, as root or with sudo:
 #   ./test.sh              install what is missing, build, run the Rust tests, the host Python
-#                          tests (the report in headless Chromium), then the Python vcan tests
+#                          tests (the report in headless Chromium, the FMUs in FMPy), then the Python vcan tests
 #                          (directly where the kernel has vcan, else in a virtme-ng VM)
 #   ./test.sh --host-only  only the Rust build and tests (no packages, no VM): quick local loop
 # Extra arguments after -- go to pytest (e.g. ./test.sh -- -k step_response).
@@ -142,7 +142,7 @@ ensure_venv() {
     want="$(sha256sum "$req" | cut -d' ' -f1) $("$py" -c 'import sys; print(sys.version.split()[0], sys.base_prefix)')"
     stamp="$repo/.venv/.requirements-stamp"
     [[ -f $stamp ]] && have=$(cat "$stamp")
-    if [[ $have == "$want" ]] && "$repo/.venv/bin/python" -c 'import can, cantools, pytest, numpy, scipy' 2>/dev/null; then
+    if [[ $have == "$want" ]] && "$repo/.venv/bin/python" -c 'import can, cantools, pytest, numpy, scipy, fmpy' 2>/dev/null; then
         return 0
     fi
     step "creating .venv from tests/requirements.txt with $py (log: $logs/pip.log)"
@@ -164,6 +164,8 @@ trap summary EXIT
 step "cargo build --release --workspace"
 stage_begin build
 cargo build --release --workspace
+# The FMUs (docs/fmu.md) from the library just built: target/fmu/tvc_{stand,vehicle}.fmu.
+target/release/tvc-fmu fmu --out "$repo/target/fmu"
 stage_end build ok
 
 step "cargo test --workspace (log: $logs/cargo-test.log)"
@@ -204,10 +206,10 @@ done
 # Host tests: the run report rendered in headless Chromium (no vcan needed); rt-tests gives
 # `tvc-hil latency` its cyclictest.
 apt_ensure chromium rt-tests
-step "host tests: pytest tests/host (report in headless Chromium)"
+step "host tests: pytest tests/host (report in headless Chromium, the FMUs in FMPy)"
 rm -f "$logs/pytest-host-junit.xml" "$logs/pytest-junit.xml"
 stage_begin host
-TVC_REQUIRE_CHROMIUM=1 TVC_HIL_BIN="$bin" "$repo/.venv/bin/python" -m pytest -p no:cacheprovider -v -rfEs \
+TVC_REQUIRE_CHROMIUM=1 TVC_HIL_BIN="$bin" TVC_FMU_DIR="$repo/target/fmu" "$repo/.venv/bin/python" -m pytest -p no:cacheprovider -v -rfEs \
     --junitxml="$repo/target/test-logs/pytest-host-junit.xml" tests/host ||
     die "host tests failed"
 stage_end host ok

@@ -373,7 +373,7 @@ pub unsafe extern "C" fn fmi3DoStep(
         result?;
         if inst.model.fractional_step_seen && !warned {
             inst.log(
-                WARNING,
+                OK,
                 "the communication step is not a whole number of bench cycles (loop.period_s): the outputs are \
                  those of the last whole cycle, the remainder is carried to the next step (docs/fmu.md)",
             );

@@ -216,7 +216,7 @@ const COMMON: [Var; 30] = [
         Int32,
         StructuralParameter,
         None,
-        "EMA1 power electronics fidelity level (1-3)",
+        "EMA1 power electronics fidelity level (1-4)",
         key(&["actuator", "0", "pde", "level"]),
     ),
     var(
@@ -243,7 +243,7 @@ const COMMON: [Var; 30] = [
         Int32,
         StructuralParameter,
         None,
-        "EMA2 power electronics fidelity level (1-3)",
+        "EMA2 power electronics fidelity level (1-4)",
         key(&["actuator", "1", "pde", "level"]),
     ),
     var(
