@@ -12,6 +12,7 @@ host tests.
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -249,3 +250,37 @@ def test_fmpy_example_runs(fmu_dir, repo_root, tmp_path):
     data = np.genfromtxt(out, delimiter=",", names=True, deletechars="")
     assert data["gimbal.pitch_true_deg"][-1] == pytest.approx(1.0, abs=1e-3)
     assert np.all(data["gimbal.pitch_true_deg"][data["time"] <= 0.1] == 0.0)
+
+
+def test_reference_fmus_importer_gives_the_same_trajectory(fmu_dir, repo_root, tmp_path):
+    """A second, independent importer: a C master on the Modelica Reference-FMUs' import layer
+    (tests/fmi-import) runs the stand FMU's 1 deg step; FMPy's simulate_fmu of the same command
+    gives the same trajectory (same cycles, same inputs) to 1e-9 relative."""
+    cc = shutil.which("cc")
+    assert cc, "a C compiler (cc) is needed: the Rust toolchain needs one too"
+    src = repo_root / "tests" / "fmi-import"
+    exe = tmp_path / "fmi3_step"
+    subprocess.run([cc, "-std=gnu11", "-O1", f"-I{src / 'reference-fmus'}", str(src / "fmi3_step.c"),
+                    str(src / "reference-fmus" / "FMI.c"), str(src / "reference-fmus" / "FMI3.c"),
+                    "-ldl", "-lm", "-o", str(exe)], check=True)
+    fmu = fmu_dir / "tvc_stand.fmu"
+    md = read_model_description(str(fmu))
+    unzipdir = Path(extract(str(fmu)))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    names = ["gimbal.pitch_true_deg", "ema1.stroke_true_mm", "ema1.motor_speed_true_rad_s", "ema1.motor_torque_n_m"]
+    config = repo_root / "configs" / "callisto.toml"
+    lib = unzipdir / "binaries" / "x86_64-linux" / f"{md.coSimulation.modelIdentifier}.so"
+    run = subprocess.run([str(exe), str(lib), md.guid, str(vr["config_file"]), str(config), str(vr["pitch_cmd_deg"]),
+                          "1.0", str(PERIOD_S), "0.1", "1.0", *[str(vr[n]) for n in names]],
+                         capture_output=True, text=True, check=True)
+    c_rows = np.array([[float(x) for x in line.split(",")] for line in run.stdout.splitlines()])
+    assert c_rows.shape == (1000, 1 + len(names))
+    result = simulate_fmu(str(fmu), stop_time=1.0, step_size=PERIOD_S, output_interval=PERIOD_S,
+                          input=command_table([[0.0, 0.0, 0.0], [0.1, 1.0, 0.0]], 1.0),
+                          start_values={"config_file": str(config)}, output=names)
+    row = {round(t / PERIOD_S): i for i, t in enumerate(result["time"])}
+    picks = [row[round(t / PERIOD_S)] for t in c_rows[:, 0]]
+    for j, name in enumerate(names):
+        a, b = c_rows[:, 1 + j], result[name][picks]
+        assert np.max(np.abs(a)) > 0, name
+        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a)), name
