@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use bench::build::{build_bench, BuildInputs};
-use bench::config::BenchConfig;
+use bench::config::{BenchConfig, CutPoint};
 use bench::protocol::{Inbound, TvcCommand};
 use bench::signals::SignalRef;
 use bench::system::TvcBench;
@@ -44,6 +44,8 @@ struct Built {
     /// One resolved signal per output variable, in value-reference order.
     outputs: Vec<SignalRef>,
     period_s: f64,
+    /// Each actuator's cut point: which inputs drive it.
+    cut_points: [CutPoint; 2],
 }
 
 /// One FMU instance's model.
@@ -143,6 +145,13 @@ impl Model {
 
     /// Set a Float64 variable.
     pub fn set_f64(&mut self, vr: u32, value: f64) -> Result<(), String> {
+        // The inputs first, without the table lookup: what an importer sets every step.
+        if let (Some(k), false) = (vr.checked_sub(FIRST_INPUT_VR), self.mode == Mode::Terminated) {
+            if let Some(slot) = self.inputs.get_mut(k as usize) {
+                *slot = value;
+                return Ok(());
+            }
+        }
         let (i, var) = self.var(vr)?;
         Self::check_type(&var, Type::Float64)?;
         self.check_settable(&var)?;
@@ -183,6 +192,12 @@ impl Model {
 
     /// A Float64 variable's value.
     pub fn get_f64(&self, vr: u32) -> Result<f64, String> {
+        // The outputs first, without the table lookup: what an importer reads every step.
+        if let (Some(b), Some(k)) = (&self.built, vr.checked_sub(crate::variables::FIRST_OUTPUT_VR)) {
+            if let Some(signal) = b.outputs.get(k as usize) {
+                return Ok(signal.value(b.bench.snapshot()));
+            }
+        }
         let (i, var) = self.var(vr)?;
         Self::check_type(&var, Type::Float64)?;
         Ok(match var.target {
@@ -294,7 +309,7 @@ impl Model {
             self.latched.copy_from_slice(&self.inputs);
         }
         while self.cycles < end {
-            apply_inputs(&mut built.bench, &self.latched);
+            apply_inputs(&mut built.bench, &built.cut_points, &self.latched);
             built.bench.update(self.cycles);
             self.cycles += 1;
             self.latched.copy_from_slice(&self.inputs);
@@ -378,17 +393,24 @@ impl Model {
                 _ => None,
             })
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(Built { bench, table, outputs, period_s: config.loop_.period_s })
+        let cut_points = [config.actuator[0].cut_point, config.actuator[1].cut_point];
+        Ok(Built { bench, table, outputs, period_s: config.loop_.period_s, cut_points })
     }
 }
 
 /// Hand the inputs to the bench as the requests a flight computer's or a board's frames
-/// make (a board's demand counts only at its actuator's cut point).
-fn apply_inputs(bench: &mut TvcBench, inputs: &[f64]) {
+/// make: the gimbal command, and each actuator's demand at its cut point (the bench would
+/// ignore the others).
+fn apply_inputs(bench: &mut TvcBench, cut_points: &[CutPoint; 2], inputs: &[f64]) {
     bench.request(Inbound::Command(TvcCommand { pitch_deg: inputs[0], yaw_deg: inputs[1] }));
-    for k in 0..2 {
-        bench.request(Inbound::TorqueDemand { actuator: k, torque_n_m: inputs[2 + k] });
-        bench.request(Inbound::VoltageDemand { actuator: k, volts_dq: [inputs[4 + 2 * k], inputs[5 + 2 * k]] });
+    for (k, cut) in cut_points.iter().enumerate() {
+        match cut {
+            CutPoint::FlightComputer => {}
+            CutPoint::EmaController => bench.request(Inbound::TorqueDemand { actuator: k, torque_n_m: inputs[2 + k] }),
+            CutPoint::DriveVoltage => {
+                bench.request(Inbound::VoltageDemand { actuator: k, volts_dq: [inputs[4 + 2 * k], inputs[5 + 2 * k]] })
+            }
+        }
     }
 }
 
