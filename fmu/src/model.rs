@@ -461,3 +461,64 @@ fn set_key(table: &mut toml::Table, path: &[&str], value: toml::Value) -> Result
         _ => Err(format!("{} is not a table", path[..path.len() - 1].join("."))),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vr(variant: Variant, name: &str) -> u32 {
+        variables(variant).iter().find(|v| v.name == name).map(|v| v.vr).expect(name)
+    }
+
+    #[test]
+    fn set_key_walks_tables_and_array_indices() {
+        let mut t: toml::Table = "[[actuator]]\nname = \"a\"\n[[actuator]]\nname = \"b\"\n".parse().unwrap();
+        set_key(&mut t, &["actuator", "1", "motor", "level"], toml::Value::Integer(2)).unwrap();
+        assert_eq!(key_f64(&t, &["actuator", "1", "motor", "level"]), Some(2.0));
+        assert_eq!(key_f64(&t, &["actuator", "0", "motor", "level"]), None);
+        let err = set_key(&mut t, &["actuator", "2", "motor", "level"], toml::Value::Integer(2)).unwrap_err();
+        assert!(err.contains("no [2]"), "{err}");
+    }
+
+    /// A parameter replaces its configuration key: a 2 deg gimbal limit clamps a 5 deg
+    /// command to 2 deg, and the parameter reads back as set.
+    #[test]
+    fn a_parameter_overrides_the_configuration() {
+        let v = Variant::Stand;
+        let mut m = Model::new(v);
+        assert_eq!(m.get_f64(vr(v, "stand.gimbal_limit_deg")).unwrap(), 6.0);
+        m.set_f64(vr(v, "stand.gimbal_limit_deg"), 2.0).unwrap();
+        m.enter_initialization(0.0).unwrap();
+        m.exit_initialization().unwrap();
+        m.set_f64(vr(v, "pitch_cmd_deg"), 5.0).unwrap();
+        m.do_step(0.0, 1e-3).unwrap();
+        assert_eq!(m.get_f64(vr(v, "gimbal.pitch_cmd_deg")).unwrap(), 2.0);
+        assert_eq!(m.get_f64(vr(v, "stand.gimbal_limit_deg")).unwrap(), 2.0);
+        assert!(m.set_f64(vr(v, "stand.gimbal_limit_deg"), 3.0).is_err(), "fixed after initialization");
+    }
+
+    /// Steps of 1.5 periods run whole cycles and carry the half: 1 cycle after the first
+    /// step, 3 after the second; the time reads the whole cycles run.
+    #[test]
+    fn a_fractional_step_carries_the_remainder() {
+        let mut m = Model::new(Variant::Stand);
+        m.enter_initialization(0.0).unwrap();
+        m.exit_initialization().unwrap();
+        m.do_step(0.0, 1.5e-3).unwrap();
+        assert_eq!(m.cycles(), 1);
+        assert!(m.fractional_step_seen);
+        m.do_step(1.5e-3, 1.5e-3).unwrap();
+        assert_eq!(m.cycles(), 3);
+        assert_eq!(m.time_s(), 3e-3);
+    }
+
+    #[test]
+    fn the_stand_fmu_refuses_a_vehicle_configuration() {
+        let mut m = Model::new(Variant::Stand);
+        m.set_string(1, "").unwrap();
+        m.set_string(2, Variant::Vehicle.default_config().0).unwrap();
+        let err = m.enter_initialization(0.0).unwrap_err();
+        assert!(err.contains("vehicle FMU"), "{err}");
+        assert_eq!(m.mode(), Mode::Instantiated);
+    }
+}
