@@ -6,8 +6,9 @@
 //! - FMU: per 1 ms communication step, through the C ABI, `fmi3SetFloat64` of the 8
 //!   inputs, `fmi3DoStep` and `fmi3GetFloat64` of all 28 outputs.
 //!
-//! Each is timed over several rounds, the best round kept (the least disturbed by the other
-//! users of the machine).
+//! Each is timed over many short rounds, native and FMU back to back (in alternating order):
+//! the best round of each (the least disturbed by the machine's other users) and the median
+//! of the per-round ratios.
 
 use std::ffi::c_char;
 use std::hint::black_box;
@@ -21,8 +22,8 @@ use hil_core::BenchSystem;
 use tvc_fmu::abi::*;
 use tvc_fmu::variables::{variables, Causality, Variant};
 
-const CYCLES: u64 = 3000;
-const ROUNDS: usize = 7;
+const CYCLES: u64 = 1000;
+const ROUNDS: usize = 31;
 
 fn native_round() -> f64 {
     let config = BenchConfig::embedded().expect("default configuration");
@@ -82,15 +83,28 @@ fn fmu_round() -> f64 {
 }
 
 fn main() {
-    // Interleaved rounds: a slow spell of the machine hits both alike.
-    let (mut native, mut fmu) = (f64::INFINITY, f64::INFINITY);
-    for _ in 0..ROUNDS {
-        native = native.min(native_round());
-        fmu = fmu.min(fmu_round());
+    let (mut native, mut fmu, mut ratios) = (f64::INFINITY, f64::INFINITY, Vec::with_capacity(ROUNDS));
+    for round in 0..ROUNDS {
+        let (n, f) = if round % 2 == 0 {
+            let n = native_round();
+            (n, fmu_round())
+        } else {
+            let f = fmu_round();
+            (native_round(), f)
+        };
+        native = native.min(n);
+        fmu = fmu.min(f);
+        ratios.push(f / n);
     }
+    ratios.sort_by(f64::total_cmp);
     let per = |t: f64| t / CYCLES as f64 * 1e6;
-    println!("cycles per round: {CYCLES} (1 ms period, 10 substeps), best of {ROUNDS} rounds");
-    println!("native  request + update:            {:8.3} us per 1 ms cycle", per(native));
-    println!("FMU     SetFloat64 + DoStep + Get:   {:8.3} us per 1 ms communication step", per(fmu));
-    println!("overhead: {:+.2} %", (fmu / native - 1.0) * 100.0);
+    println!("cycles per round: {CYCLES} (1 ms period, 10 substeps), {ROUNDS} rounds");
+    println!("native  request + update:            {:8.3} us per 1 ms cycle (best round)", per(native));
+    println!("FMU     SetFloat64 + DoStep + Get:   {:8.3} us per 1 ms communication step (best round)", per(fmu));
+    println!(
+        "overhead (median of the per-round ratios): {:+.2} %, quartiles {:+.2} % .. {:+.2} %",
+        (ratios[ROUNDS / 2] - 1.0) * 100.0,
+        (ratios[ROUNDS / 4] - 1.0) * 100.0,
+        (ratios[3 * ROUNDS / 4] - 1.0) * 100.0
+    );
 }
