@@ -521,4 +521,56 @@ mod tests {
         assert!(err.contains("vehicle FMU"), "{err}");
         assert_eq!(m.mode(), Mode::Instantiated);
     }
+
+    /// The stand with EMA1's cut point moved (a copy of a shipped configuration).
+    fn with_cut_point(config: &str, cut: &str) -> Model {
+        let text = std::fs::read_to_string(format!("{}/../configs/{config}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        let text = text.replacen("name = \"EMA1\"", &format!("name = \"EMA1\"\ncut_point = \"{cut}\""), 1);
+        let mut m = Model::new(Variant::Stand);
+        m.set_string(2, &text).unwrap();
+        m.enter_initialization(0.0).unwrap();
+        m.exit_initialization().unwrap();
+        m
+    }
+
+    /// At the ema_controller cut point the torque demand input drives EMA1: at PDE level 1
+    /// the demand passes straight to the motor (configs/callisto.toml), so the motor torque
+    /// output is the input, and the motor turns its way from rest; EMA2, at the flight
+    /// computer cut point, ignores its torque input (the same run with it at 0 or not).
+    #[test]
+    fn the_torque_demand_input_drives_an_actuator_at_the_ema_controller_cut_point() {
+        let v = Variant::Stand;
+        let run = |ema2_torque: f64| {
+            let mut m = with_cut_point("callisto.toml", "ema_controller");
+            m.set_f64(vr(v, "ema1.torque_demand_n_m"), 0.5).unwrap();
+            m.set_f64(vr(v, "ema2.torque_demand_n_m"), ema2_torque).unwrap();
+            for k in 0..20 {
+                m.do_step(k as f64 * 1e-3, 1e-3).unwrap();
+            }
+            ["ema1.motor_torque_n_m", "ema1.motor_speed_true_rad_s", "ema2.motor_torque_n_m", "ema2.stroke_true_mm"]
+                .map(|name| m.get_f64(vr(v, name)).unwrap())
+        };
+        let [torque1, speed1, torque2, stroke2] = run(0.5);
+        assert_eq!(torque1, 0.5);
+        assert!(speed1 > 0.0);
+        assert_eq!([torque2, stroke2], run(0.0)[2..]);
+    }
+
+    /// At the drive_voltage cut point (3/3/6 configuration) a q voltage drives EMA1's motor:
+    /// a positive v_q turns it forward from rest; with 0 V it stays at rest.
+    #[test]
+    fn the_voltage_inputs_drive_an_actuator_at_the_drive_voltage_cut_point() {
+        let v = Variant::Stand;
+        let speed_after = |volts_q: f64| {
+            let mut m = with_cut_point("callisto-hifi.toml", "drive_voltage");
+            m.set_f64(vr(v, "ema1.voltage_q_v"), volts_q).unwrap();
+            for k in 0..5 {
+                m.do_step(k as f64 * 1e-3, 1e-3).unwrap();
+            }
+            m.get_f64(vr(v, "ema1.motor_speed_true_rad_s")).unwrap()
+        };
+        assert!(speed_after(20.0) > 0.0);
+        assert!(speed_after(-20.0) < 0.0);
+        assert_eq!(speed_after(0.0), 0.0);
+    }
 }
