@@ -103,20 +103,18 @@ def compare(native, result):
 def test_simulate_equals_native_run(fmu_dir, tvc_hil_bin, repo_root, tmp_path, fmu_name, config, duration_s, steps):
     config = repo_root / "configs" / config
     if steps is not None:
+        # (The flight configuration names no file by a relative path: the copy may move.)
         text = config.read_text().replace("steps = [[0.0, 0.0, 0.0]]", f"steps = {steps}")
         assert text != config.read_text()
-        config = repo_root / "configs" / f".test-fmu-{os.getpid()}.toml"
+        config = tmp_path / config.name
         config.write_text(text)
-    try:
-        steps = tomllib.loads(config.read_text())["standin"]["steps"]
-        native = native_run(tvc_hil_bin, config, duration_s, tmp_path / "native")
-        result = simulate_fmu(str(fmu_dir / f"{fmu_name}.fmu"), stop_time=duration_s, step_size=PERIOD_S,
-                              output_interval=PERIOD_S, input=command_table(steps, duration_s),
-                              start_values={"config_file": str(config)})
-    finally:
-        if config.name.startswith(".test-fmu-"):
-            config.unlink()
+    steps = tomllib.loads(config.read_text())["standin"]["steps"]
+    native = native_run(tvc_hil_bin, config, duration_s, tmp_path / "native")
+    result = simulate_fmu(str(fmu_dir / f"{fmu_name}.fmu"), stop_time=duration_s, step_size=PERIOD_S,
+                          output_interval=PERIOD_S, input=command_table(steps, duration_s),
+                          start_values={"config_file": str(config)})
     errors = compare(native, result)
+    print(f"{fmu_name} {config.name}: {len(errors)} columns, worst relative difference {max(errors.values()):.3e}")
     assert len(errors) >= (18 if fmu_name == "tvc_stand" else 30), sorted(errors)
     # The step moved the gimbal (a comparison of zeros would prove nothing).
     assert np.max(np.abs(native["gimbal.pitch_meas_deg"])) > 0.5
