@@ -126,6 +126,7 @@ pub fn build_bench(config: &BenchConfig, inputs: BuildInputs) -> Result<TvcBench
         protocol,
         mechanics,
         gimbal_limit_deg: c.stand.gimbal_limit_deg,
+        hard_stop_deg: c.stand.hard_stop.angle_deg,
         period_s: c.loop_.period_s,
         substeps: c.loop_.substeps,
         cut_points,

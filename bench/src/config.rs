@@ -495,10 +495,16 @@ impl BenchConfig {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path)
             .map_err(|e| ConfigError::Read { file: file.clone(), reason: e.to_string() })?;
-        let mut config = Self::from_toml(&text, &file)?;
+        Self::from_toml_in(&text, &file, path.parent().unwrap_or(Path::new(".")))
+    }
+
+    /// Parse and check the TOML text of a file in `dir` (its relative DBC and mapping paths
+    /// are taken from there); `file` names it in errors.
+    pub fn from_toml_in(text: &str, file: &str, dir: &Path) -> Result<Self, ConfigError> {
+        let mut config = Self::from_toml(text, file)?;
         for file in [config.bus.dbc.as_mut(), config.bus.mapping.as_mut()].into_iter().flatten() {
             if file.is_relative() {
-                *file = path.parent().unwrap_or(Path::new(".")).join(&*file);
+                *file = dir.join(&*file);
             }
         }
         Ok(config)

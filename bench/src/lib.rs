@@ -11,6 +11,8 @@ pub mod build;
 pub mod config;
 pub mod faults;
 pub mod mapping;
+pub mod metrics;
+pub mod profile_file;
 pub mod protocol;
 pub mod schema;
 pub mod sensors;

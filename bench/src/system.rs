@@ -20,6 +20,7 @@ use vehicle_loop::vehicle::{LandingOutputs, VehicleCommand};
 
 use crate::config::{CutPoint, SafeAction};
 use crate::faults::{FaultSet, GncFaults, SensorFault};
+use crate::metrics::{MetricsAccumulator, RunMetrics};
 use crate::protocol::{Inbound, Protocol, TvcCommand};
 use crate::sensors::{ActuatorSensors, VehicleSensors};
 use crate::signals::{SignalRef, Snapshot};
@@ -76,6 +77,8 @@ pub struct BenchParts {
     pub mechanics: Box<dyn Mechanics>,
     /// Commands are clamped to ±this, deg.
     pub gimbal_limit_deg: f64,
+    /// The gimbal's hard stops, ±this on both axes, deg (the time against them is counted).
+    pub hard_stop_deg: f64,
     /// Loop period, s.
     pub period_s: f64,
     /// Physics substeps per period.
@@ -132,6 +135,7 @@ pub struct TvcBench {
     error_max: Vector2<f64>,
     cycles: u64,
     snapshot: Snapshot,
+    metrics: MetricsAccumulator,
 }
 
 impl TvcBench {
@@ -159,7 +163,10 @@ impl TvcBench {
                 rcs_on: l.rcs_firing,
             }
         });
+        let initial_attitude = parts.mechanics.vehicle().map(|v| v.outputs().attitude_wb);
+        let metrics = MetricsAccumulator::new(parts.hard_stop_deg, parts.period_s, initial_attitude);
         TvcBench {
+            metrics,
             vehicle_cmd,
             landing: LandingStats::default(),
             substep_s: parts.period_s / f64::from(parts.substeps),
@@ -185,6 +192,11 @@ impl TvcBench {
             cycles: 0,
             snapshot: Snapshot::default(),
         }
+    }
+
+    /// Peak forces, currents, hard-stop time and vehicle attitude so far.
+    pub fn run_metrics(&self) -> RunMetrics {
+        self.metrics.metrics()
     }
 
     /// The protocol binding (counters, DBC).
@@ -415,6 +427,7 @@ impl BenchSystem for TvcBench {
             self.mechanics.step(&inputs, self.substep_s);
         }
         self.snapshot = self.take_snapshot(cycle, sensor);
+        self.metrics.observe(&self.snapshot);
         if let Some(v) = self.snapshot.vehicle.as_ref() {
             self.landing.observe(&v.landing, v.velocity_w_m_s[0]);
         }

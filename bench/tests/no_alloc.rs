@@ -85,7 +85,15 @@ fn allocations_in_run_with(config: &str, extra: &str, cycles: u64) -> u64 {
     };
     let (log, writer) = LogWriter::start(layout, 1 << 16).unwrap();
     let (sim, peer) = LoopbackBus::pair(4096);
-    let standin = bench::standin::spawn(peer, db.clone(), c.standin.steps.clone(), period_s, false, cycles).unwrap();
+    let standin = bench::standin::spawn(
+        peer,
+        db.clone(),
+        bench::standin::Profile::from_steps(&c.standin.steps),
+        period_s,
+        false,
+        cycles,
+    )
+    .unwrap();
     let options = RunnerOptions {
         overrun_policy: OverrunPolicy::Skip,
         periodic_rx: vec![(db.message("TVC_CMD").unwrap().id, "TVC_CMD".into())],

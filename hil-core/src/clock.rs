@@ -1,6 +1,8 @@
 //! Pacing of the loop. `realtime` sleeps to absolute deadlines on CLOCK_MONOTONIC
 //! (`clock_nanosleep` with TIMER_ABSTIME, so the period never drifts with the
-//! work done); `stepped` advances one period per SYNC frame from the peer.
+//! work done); `stepped` advances one period per SYNC frame from the peer; `batch` runs
+//! cycle after cycle as fast as the CPU allows, its peer played in-process
+//! ([`crate::CyclePeer`]), for Monte-Carlo campaigns.
 
 use std::time::Duration;
 
@@ -14,6 +16,10 @@ pub enum ClockMode {
         /// Longest wait for the next SYNC before the run ends.
         sync_timeout: Duration,
     },
+    /// No pacing: each cycle starts when the previous one ends, after the in-process peer
+    /// ([`crate::CyclePeer`]) has put its frames on the bus; the run ends when a cycle
+    /// finds no SYNC.
+    Batch,
 }
 
 /// Which clock paces the loop: what a configuration or a command line chooses; with its
@@ -25,12 +31,14 @@ pub enum ClockKind {
     Realtime,
     /// One period per SYNC frame.
     Stepped,
+    /// As fast as the CPU allows, the flight computer played in-process (loopback only).
+    Batch,
 }
 
 impl ClockKind {
     /// Every clock, by the name the configuration and the command line use.
-    pub const NAMES: [(&'static str, ClockKind); 2] =
-        [("realtime", ClockKind::Realtime), ("stepped", ClockKind::Stepped)];
+    pub const NAMES: [(&'static str, ClockKind); 3] =
+        [("realtime", ClockKind::Realtime), ("stepped", ClockKind::Stepped), ("batch", ClockKind::Batch)];
 
     /// The pacing this clock gives: the stepped clock ends a run after `sync_timeout`
     /// without a SYNC.
@@ -38,6 +46,7 @@ impl ClockKind {
         match self {
             ClockKind::Realtime => ClockMode::Realtime,
             ClockKind::Stepped => ClockMode::Stepped { sync_timeout },
+            ClockKind::Batch => ClockMode::Batch,
         }
     }
 
@@ -46,6 +55,7 @@ impl ClockKind {
         match self {
             ClockKind::Realtime => "realtime",
             ClockKind::Stepped => "stepped",
+            ClockKind::Batch => "batch",
         }
     }
 }

@@ -23,7 +23,7 @@ pub use bus::{Bus, BusError, LoopbackBus, RxFrame, SocketCanBus, TxQueue};
 pub use clock::{ClockKind, ClockMode};
 pub use loop_thread::{run_on_loop_thread, LoopThreadError};
 pub use runner::{
-    BenchSystem, FrameKind, LoopStatus, OverrunCause, OverrunPolicy, RunLimits, RunReport, Runner, RunnerOptions,
-    StopReason,
+    BenchSystem, CyclePeer, FrameKind, LoopStatus, NoPeer, OverrunCause, OverrunPolicy, RunLimits, RunReport, Runner,
+    RunnerOptions, StopReason,
 };
 pub use timing::{ArrivalStats, CycleTiming, HistogramDump, Percentiles, TimingStats, TimingSummary};

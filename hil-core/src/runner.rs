@@ -131,6 +131,26 @@ pub trait BenchSystem {
     fn signals(&self, out: &mut [f64]);
 }
 
+/// The peer of a batch run, played on the loop's own thread: before each cycle it puts the
+/// cycle's frames on its end of the bus (its commands, then the SYNC that triggers the
+/// cycle), after it it takes what the system sent. The frames the system reads are then the
+/// same, in the same order, as under the stepped clock with the same peer on its own thread.
+pub trait CyclePeer {
+    /// Put cycle `cycle`'s frames on the bus.
+    fn before_cycle(&mut self, cycle: u64);
+    /// Take what the system sent in cycle `cycle`.
+    fn after_cycle(&mut self, cycle: u64);
+}
+
+/// A batch peer that sends nothing (a run of it ends at its first cycle, without a SYNC).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoPeer;
+
+impl CyclePeer for NoPeer {
+    fn before_cycle(&mut self, _cycle: u64) {}
+    fn after_cycle(&mut self, _cycle: u64) {}
+}
+
 /// When a run ends.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RunLimits {
@@ -146,7 +166,7 @@ pub struct RunLimits {
 pub enum StopReason {
     /// The requested number of cycles ran.
     Duration,
-    /// Stepped clock: no SYNC within the timeout.
+    /// Stepped clock: no SYNC within the timeout (batch clock: no SYNC from the peer).
     SyncTimeout,
     /// The stop flag was raised (signal).
     Signal,
@@ -281,12 +301,24 @@ impl<B: Bus> Runner<B> {
         self.log.take()
     }
 
-    /// Run until a limit is reached.
+    /// Run until a limit is reached (a batch clock with no peer: [`NoPeer`]).
     pub fn run<S: BenchSystem>(&mut self, system: &mut S, limits: RunLimits) -> RunReport {
+        self.run_with_peer(system, limits, &mut NoPeer)
+    }
+
+    /// Run until a limit is reached; the batch clock's cycles are framed by `peer` (the other
+    /// clocks do not use it).
+    pub fn run_with_peer<S: BenchSystem>(
+        &mut self,
+        system: &mut S,
+        limits: RunLimits,
+        peer: &mut dyn CyclePeer,
+    ) -> RunReport {
         let signal_count = system.signal_names().len().min(MAX_SIGNALS);
         let (cycles, stop_reason) = match self.clock {
             ClockMode::Realtime => self.run_realtime(system, limits, signal_count),
             ClockMode::Stepped { sync_timeout } => self.run_stepped(system, limits, signal_count, sync_timeout),
+            ClockMode::Batch => self.run_batch(system, limits, signal_count, peer),
         };
         RunReport {
             cycles,
@@ -425,6 +457,49 @@ impl<B: Bus> Runner<B> {
             let done = monotonic_ns();
             let compute_ns = u64::try_from(done - start).unwrap_or(0);
             self.finish_cycle(CycleTiming { cycle, wake_latency_ns: None, compute_ns, overrun: false });
+            cycle += 1;
+        }
+    }
+
+    /// Batch clock: no waiting anywhere; the peer frames each cycle on this thread.
+    fn run_batch<S: BenchSystem>(
+        &mut self,
+        system: &mut S,
+        limits: RunLimits,
+        signal_count: usize,
+        peer: &mut dyn CyclePeer,
+    ) -> (u64, StopReason) {
+        let mut cycle = 0u64;
+        loop {
+            if let Some(reason) = Self::should_stop(&limits, cycle) {
+                return (cycle, reason);
+            }
+            peer.before_cycle(cycle);
+            let mut synced = false;
+            loop {
+                match self.bus.try_recv() {
+                    Ok(Some(rx)) => {
+                        if self.hand_over(system, cycle, &rx) == FrameKind::Sync {
+                            synced = true;
+                            break;
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(_) => {
+                        self.counters.rx_errors += 1;
+                        break;
+                    }
+                }
+            }
+            if !synced {
+                return (cycle, StopReason::SyncTimeout);
+            }
+            let start = monotonic_ns();
+            self.update_and_write(system, cycle, signal_count);
+            let done = monotonic_ns();
+            let compute_ns = u64::try_from(done - start).unwrap_or(0);
+            self.finish_cycle(CycleTiming { cycle, wake_latency_ns: None, compute_ns, overrun: false });
+            peer.after_cycle(cycle);
             cycle += 1;
         }
     }
@@ -594,6 +669,49 @@ mod tests {
         assert_eq!(report.timing.wake_latency_ns.count, 0);
         let echoed: Vec<u8> = std::iter::from_fn(|| peer.try_recv().unwrap()).map(|rx| rx.frame.data()[0]).collect();
         assert_eq!(echoed, vec![0, 1]);
+    }
+
+    /// Plays command `cycle * 3` then SYNC for the first `cycles` cycles, and collects the
+    /// echoes after each.
+    struct Scripted {
+        bus: LoopbackBus,
+        cycles: u64,
+        echoes: Vec<(u64, u8)>,
+    }
+
+    impl CyclePeer for Scripted {
+        fn before_cycle(&mut self, cycle: u64) {
+            if cycle < self.cycles {
+                self.bus.send(&Frame::new(CanId::Standard(0x100), &[(cycle * 3) as u8]).unwrap()).unwrap();
+                self.bus.send(&sync()).unwrap();
+            }
+        }
+        fn after_cycle(&mut self, cycle: u64) {
+            while let Some(rx) = self.bus.try_recv().unwrap() {
+                self.echoes.push((cycle, rx.frame.data()[0]));
+            }
+        }
+    }
+
+    #[test]
+    fn batch_clock_frames_each_cycle_by_its_peer_and_stops_without_a_sync() {
+        let (sim, bus) = LoopbackBus::pair(64);
+        let mut runner = Runner::new(sim, ClockMode::Batch, Duration::from_millis(1), None);
+        let mut peer = Scripted { bus, cycles: 4, echoes: Vec::new() };
+        let mut system = Recorder::default();
+        let report = runner.run_with_peer(&mut system, RunLimits::default(), &mut peer);
+        // The command sent before cycle k's SYNC acts in cycle k; the fifth cycle finds no SYNC.
+        assert_eq!(system.seen, vec![(0, 0), (1, 3), (2, 6), (3, 9)]);
+        assert_eq!((report.cycles, report.stop_reason), (4, StopReason::SyncTimeout));
+        // Each cycle's telemetry is taken by the peer right after that cycle.
+        assert_eq!(peer.echoes, vec![(0, 0), (1, 1), (2, 2), (3, 3)]);
+        // A cycle limit ends it first.
+        let (sim, bus) = LoopbackBus::pair(64);
+        let mut runner = Runner::new(sim, ClockMode::Batch, Duration::from_millis(1), None);
+        let mut peer = Scripted { bus, cycles: 10, echoes: Vec::new() };
+        let limits = RunLimits { max_cycles: Some(2), stop: None };
+        let report = runner.run_with_peer(&mut Recorder::default(), limits, &mut peer);
+        assert_eq!((report.cycles, report.stop_reason), (2, StopReason::Duration));
     }
 
     /// A bus whose interface goes away: once `old` has nothing more to read it reports

@@ -11,7 +11,8 @@ pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (git ", env!("TVC
 
 /// What every command's exit status means (in `--help` and the man page).
 pub const EXIT_CODES: &str = "Exit codes:
-  0  success
+  0  success (a manifest run: it passed its criteria)
+  1  a manifest run that finished but failed its criteria (metrics.json says which)
   2  a bad configuration, command line, DBC, mapping or bus (the message names it)
   3  `run` stopped early: a stepped run without SYNC for the sync timeout before its
      duration, or the overrun policy halted a realtime run";
@@ -41,6 +42,9 @@ pub enum Command {
     /// print the files' JSON Schemas and key reference.
     #[command(subcommand)]
     Config(ConfigCommand),
+    /// Monte-Carlo campaigns: plan a spec into a manifest, run it on this machine's cores.
+    #[command(subcommand)]
+    Campaign(CampaignCommand),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell) on stdout, e.g.
     /// `tvc-hil completions bash > /etc/bash_completion.d/tvc-hil`.
     Completions {
@@ -85,6 +89,34 @@ pub enum ConfigCommand {
     Reference,
 }
 
+/// `tvc-hil campaign` subcommands (see docs/campaigns.md).
+#[derive(Debug, Subcommand)]
+pub enum CampaignCommand {
+    /// Check SPEC (a TOML campaign spec), draw every run's values, check each run's
+    /// configuration as `run` would, and write DIR: spec.toml, base.toml, the profile and
+    /// manifest.jsonl (a header line, then one line per run with its index, seed and values).
+    Plan {
+        /// The campaign spec.
+        #[arg(value_name = "SPEC")]
+        spec: PathBuf,
+        /// The campaign directory.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
+    /// Run DIR's runs not yet complete, each as `tvc-hil run --manifest DIR/manifest.jsonl
+    /// --index N` in a child process, WORKERS at a time; a run that fails or crashes is
+    /// recorded in DIR/errors/ and the others go on; then write DIR/campaign.csv. Exit 0 when
+    /// every run completed (passed or failed its criteria), 1 when some could not.
+    Run {
+        /// The campaign directory (written by `campaign plan`).
+        #[arg(value_name = "DIR")]
+        dir: PathBuf,
+        /// Runs at a time (default: the CPUs available).
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=4096))]
+        workers: Option<u64>,
+    },
+}
+
 /// The files with a schema.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum FileKindArg {
@@ -114,7 +146,9 @@ pub struct RunArgs {
     /// interface such as `vcan0` or `can0` (default: the config's bus.interface).
     #[arg(long, value_name = "IFACE|loopback")]
     pub bus: Option<String>,
-    /// `realtime` (absolute deadlines) or `stepped` (one period per SYNC frame).
+    /// `realtime` (absolute deadlines), `stepped` (one period per SYNC frame) or `batch` (as
+    /// fast as the CPU allows, loopback only, the stand-in played on the loop's thread; the
+    /// same results as `stepped`).
     #[arg(long, value_parser = clock_parser())]
     pub clock: Option<ClockKind>,
     /// Model time to run, s; 0 runs until stopped (Ctrl-C, or no SYNC for the
@@ -156,6 +190,24 @@ pub struct RunArgs {
     /// the run, on the loop's CPU at its priority.
     #[arg(long)]
     pub compare_cyclictest: bool,
+    /// Override a configuration key, typed and checked as the same key in the file
+    /// (`--set actuator.0.transmission.coulomb_n=310`; a number picks an `[[actuator]]`);
+    /// repeatable, applied in order after a manifest's values.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// A scripted command profile for the stand-in, instead of `[standin] steps`: a TOML file
+    /// of `[[command]]` tables (`t_s`, `pitch_deg`, `yaw_deg`; optional `throttle`,
+    /// `engine_on`, `legs_deploy` send TVC_VEHICLE_CMD), each held until the next.
+    #[arg(long, value_name = "FILE")]
+    pub profile: Option<PathBuf>,
+    /// Run one run of a campaign manifest (`tvc-hil campaign plan`): its base configuration,
+    /// values, duration, profile and criteria, on the batch clock, into DIR/runs/NNNNNN
+    /// beside the manifest unless --out; exit 1 when it fails the criteria.
+    #[arg(long, value_name = "FILE")]
+    pub manifest: Option<PathBuf>,
+    /// The manifest's run to run (default: SLURM_ARRAY_TASK_ID, else JOB_COMPLETION_INDEX).
+    #[arg(long, value_name = "N", requires = "manifest")]
+    pub index: Option<u64>,
 }
 
 /// `realtime` or `stepped`, listed in `--help` and in the error for anything else.

@@ -5,16 +5,21 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, Parser};
 
+mod campaign;
 mod cli;
 mod config_cmd;
 mod cyclictest;
 mod error;
 mod latency;
+mod manifest;
+mod metrics;
+mod overrides;
 mod plan;
 mod run;
+mod rundir;
 mod summary;
 
-use cli::{Cli, Command};
+use cli::{CampaignCommand, Cli, Command};
 use error::AppError;
 
 fn main() -> ExitCode {
@@ -39,6 +44,22 @@ fn dispatch(cli: Cli) -> Result<ExitCode, AppError> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Config(command) => config_cmd::run(command),
+        Command::Campaign(CampaignCommand::Plan { spec, out }) => {
+            let manifest = campaign::plan(&spec, &out)?;
+            println!("campaign: planned {}", manifest.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Campaign(CampaignCommand::Run { dir, workers }) => {
+            let workers =
+                workers.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |n| n as usize);
+            let (ran, skipped, [passed, failed, errors, pending]) = campaign::run_campaign(&dir, workers)?;
+            println!(
+                "campaign: {ran} runs now, {skipped} complete before; {passed} passed, {failed} failed their \
+                 criteria, {errors} could not run, {pending} pending; table {}",
+                dir.join("campaign.csv").display()
+            );
+            Ok(if errors + pending > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS })
+        }
         Command::Completions { shell } => {
             clap_complete::generate(shell, &mut Cli::command(), "tvc-hil", &mut std::io::stdout());
             Ok(ExitCode::SUCCESS)

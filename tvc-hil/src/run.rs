@@ -14,11 +14,14 @@ use bench::system::TvcBench;
 use hil_core::log::{LogLayout, LogWriter};
 use hil_core::rt::{RtRequest, RtStatus};
 use hil_core::ClockKind;
-use hil_core::{Bus, ClockMode, LoopbackBus, RunLimits, RunReport, Runner, RunnerOptions, SocketCanBus, StopReason};
+use hil_core::{
+    Bus, ClockMode, CyclePeer, LoopbackBus, RunLimits, RunReport, Runner, RunnerOptions, SocketCanBus, StopReason,
+};
 
 use crate::cli::RunArgs;
 use crate::error::AppError;
 use crate::plan::{plan, RunPlan};
+use crate::rundir::RunDir;
 use crate::summary::{
     print_summary, us, vehicle_record, write_file, write_json, write_report, write_summary_json, RunOutcome,
 };
@@ -49,8 +52,13 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
     let mut bench = build_bench(&plan.config, inputs)?;
     let period_s = plan.config.loop_.period_s;
     let clock = plan.clock.mode(plan.sync_timeout);
-    if let Some(dir) = &args.out {
-        std::fs::create_dir_all(dir).map_err(|e| AppError::Output(format!("--out {}: {e}", dir.display())))?;
+    // A batch run's directory appears whole or not at all (campaigns resume by it).
+    let run_dir = match &plan.out {
+        Some(dir) => Some(RunDir::prepare(dir, plan.clock == ClockKind::Batch)?),
+        None => None,
+    };
+    let out = run_dir.as_ref().map(|d| d.path.clone());
+    if let Some(dir) = &out {
         write_file(&dir.join("config.toml"), &plan.config_text)?;
         if let Some(text) = &plan.scenario_text {
             write_file(&dir.join("scenario.toml"), text)?;
@@ -61,7 +69,7 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         // loop's core (the loop thread pins itself to it).
         hil_core::rt::keep_off_cpu(cpu);
     }
-    let (log, writer) = match &args.out {
+    let (log, writer) = match &out {
         Some(dir) => {
             let layout = LogLayout {
                 dir: dir.clone(),
@@ -97,7 +105,15 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         }
         _ => None,
     };
-    let (execution, standin) = if plan.iface == "loopback" && plan.config.bus.mapping.is_some() {
+    let (execution, standin) = if plan.clock == ClockKind::Batch {
+        // The flight computer played on the loop's own thread: no peer thread, no waiting.
+        let (sim_end, peer_end) = LoopbackBus::pair(4096);
+        let mut standin =
+            standin::InProcessStandin::new(peer_end, plan.database.clone(), plan.profile.clone(), period_s)
+                .map_err(|e| AppError::Output(format!("cannot start the flight-computer stand-in: {e}")))?;
+        let execution = execute(sim_end, clock, log, &mut bench, limits, &plan, show_progress, Some(&mut standin))?;
+        (execution, Some(standin.report()))
+    } else if plan.iface == "loopback" && plan.config.bus.mapping.is_some() {
         // The stand-in speaks the reference protocol only: a user protocol on loopback runs
         // with a silent peer that takes the frames (they are in can.log).
         if plan.clock == ClockKind::Stepped {
@@ -111,7 +127,7 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         let done = AtomicBool::new(false);
         let execution = std::thread::scope(|scope| {
             scope.spawn(|| drain(peer_end, &done));
-            let execution = execute(sim_end, clock, log, &mut bench, limits, &plan, show_progress);
+            let execution = execute(sim_end, clock, log, &mut bench, limits, &plan, show_progress, None);
             done.store(true, Ordering::Relaxed);
             execution
         })?;
@@ -121,16 +137,10 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         let stepped = plan.clock == ClockKind::Stepped;
         // Unbounded runs get a stepped stand-in that goes on until the simulator stops.
         let standin_cycles = plan.cycles.unwrap_or(u64::MAX);
-        let handle = standin::spawn(
-            peer_end,
-            plan.database.clone(),
-            plan.config.standin.steps.clone(),
-            period_s,
-            stepped,
-            standin_cycles,
-        )
-        .map_err(|e| AppError::Output(format!("cannot start the flight-computer stand-in: {e}")))?;
-        let execution = execute(sim_end, clock, log, &mut bench, limits, &plan, show_progress)?;
+        let handle =
+            standin::spawn(peer_end, plan.database.clone(), plan.profile.clone(), period_s, stepped, standin_cycles)
+                .map_err(|e| AppError::Output(format!("cannot start the flight-computer stand-in: {e}")))?;
+        let execution = execute(sim_end, clock, log, &mut bench, limits, &plan, show_progress, None)?;
         let standin = handle.join().ok();
         (execution, standin)
     } else {
@@ -149,7 +159,7 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
                 plan.iface, plan.iface, plan.iface
             )));
         }
-        (execute(bus, clock, log, &mut bench, limits, &plan, show_progress)?, None)
+        (execute(bus, clock, log, &mut bench, limits, &plan, show_progress, None)?, None)
     };
     if let Some(writer) = writer {
         writer.finish().map_err(|e| AppError::Output(format!("writing the run's logs: {e}")))?;
@@ -168,15 +178,49 @@ pub(crate) fn run(args: RunArgs) -> Result<ExitCode, AppError> {
         faults: bench.faults().map(|f| f.reports()),
     };
     print_summary(&plan, &outcome);
-    if let Some(dir) = &args.out {
+    let figures =
+        crate::metrics::figures(&outcome.report, &outcome.tracking, &outcome.rx, period_s, &bench.run_metrics());
+    let criteria = plan.manifest_run.as_ref().map_or(&[][..], |m| &m.criteria[..]);
+    let verdicts = crate::metrics::judge(&figures, criteria);
+    let passed = verdicts.iter().all(|v| v.passed);
+    if let Some(dir) = &out {
         write_summary_json(dir, &plan, &outcome)?;
         write_json(&dir.join("histograms.json"), &report::schema::Histograms::from(&outcome.report.histograms))?;
+        let mut metrics = serde_json::json!({ "figures": figures, "criteria": verdicts, "passed": passed });
+        if let Some(m) = &plan.manifest_run {
+            metrics["index"] = m.line.index.into();
+            metrics["seed"] = m.line.seed.into();
+            metrics["set"] = serde_json::to_value(&m.line.set).unwrap_or_default();
+        }
+        write_json(&dir.join("metrics.json"), &metrics)?;
         if args.compare_cyclictest {
             let during = beside.and_then(|handle| handle.join().ok());
             compare_with_cyclictest(dir, &plan, &outcome, during)?;
         }
     }
-    Ok(if stopped_early || halted { ExitCode::from(3) } else { ExitCode::SUCCESS })
+    if let Some(dir) = run_dir {
+        let dir = dir.commit()?;
+        if plan.clock == ClockKind::Batch {
+            println!("run directory: {}", dir.display());
+        }
+    }
+    for v in verdicts.iter().filter(|v| !v.passed) {
+        let c = &v.criterion;
+        println!(
+            "criterion failed: {} = {} (min {}, max {})",
+            c.metric,
+            v.value.map_or("not available".to_string(), |x| x.to_string()),
+            c.min.map_or("-".to_string(), |x| x.to_string()),
+            c.max.map_or("-".to_string(), |x| x.to_string())
+        );
+    }
+    Ok(if stopped_early || halted {
+        ExitCode::from(3)
+    } else if !passed {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 /// cyclictest with the run's period, priority and (model) duration on `cpu`.
@@ -247,6 +291,8 @@ pub(crate) fn drain(mut bus: LoopbackBus, done: &AtomicBool) {
 
 /// Run the loop on its own thread (real-time setup applies to it alone) while this thread
 /// shows progress; the log producer is dropped at the end so the writer can finish.
+// The loop's inputs, each used once on its thread; a struct would only rename them.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn execute<B: Bus + Send>(
     bus: B,
     clock: ClockMode,
@@ -255,6 +301,7 @@ pub(crate) fn execute<B: Bus + Send>(
     limits: RunLimits,
     plan: &RunPlan,
     show_progress: bool,
+    peer: Option<&mut (dyn CyclePeer + Send)>,
 ) -> Result<Execution, AppError> {
     let c = &plan.config;
     let progress = Arc::new(AtomicU64::new(0));
@@ -284,7 +331,10 @@ pub(crate) fn execute<B: Bus + Send>(
                 rt.obtained.priority
             );
             let _ = std::io::stdout().flush();
-            let report = runner.run(bench, limits);
+            let report = match peer {
+                Some(peer) => runner.run_with_peer(bench, limits, peer),
+                None => runner.run(bench, limits),
+            };
             drop(runner.take_log());
             report
         },

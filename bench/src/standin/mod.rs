@@ -1,7 +1,12 @@
 //! The built-in flight-computer stand-in: on the loopback bus it plays the peer,
 //! flying the configured command profile, so `tvc-hil run` works on any machine.
 //! It runs on its own thread and checks the E2E protection of what it receives,
-//! as a real flight computer would.
+//! as a real flight computer would. Under the batch clock it is played on the loop's own
+//! thread instead ([`InProcessStandin`]), the same frames in the same order.
+
+mod profile;
+
+pub use profile::{Profile, ProfileStep, VehicleCommand, MAX_THROTTLE};
 
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -9,7 +14,7 @@ use std::time::{Duration, Instant};
 use can_protocol::{Database, E2eReceiver, E2eSender};
 use ema_models::ParamError;
 use hil_core::clock::{monotonic_ns, sleep_until_ns};
-use hil_core::{Bus, LoopbackBus};
+use hil_core::{Bus, CyclePeer, LoopbackBus};
 use serde::Serialize;
 
 use crate::protocol::TvcCommand;
@@ -80,6 +85,9 @@ struct StandinPeer {
     cmd: usize,
     sync: usize,
     state: usize,
+    /// TVC_VEHICLE_CMD, when the profile commands the vehicle.
+    vehicle_cmd: Option<usize>,
+    vehicle_sender: E2eSender,
     cmd_sender: E2eSender,
     receivers: Vec<E2eReceiver>,
     report: StandinReport,
@@ -97,6 +105,34 @@ impl StandinPeer {
         self.cmd_sender.seal(m, &mut frame);
         if self.bus.send(&frame).is_ok() {
             self.report.commands_sent += 1;
+        }
+    }
+
+    fn send_vehicle(&mut self, command: VehicleCommand) {
+        let Some(index) = self.vehicle_cmd else { return };
+        let m = &self.db.messages[index];
+        let mut frame = m.new_frame();
+        let bit = |on: bool| if on { 1.0 } else { 0.0 };
+        for (name, value) in [
+            ("Throttle", command.throttle),
+            ("EngineOn", bit(command.engine_on)),
+            ("LegsDeploy", bit(command.legs_deploy)),
+        ] {
+            if let Some(s) = m.signal(name) {
+                s.encode(frame.data_mut(), value);
+            }
+        }
+        self.vehicle_sender.seal(m, &mut frame);
+        if self.bus.send(&frame).is_ok() {
+            self.report.commands_sent += 1;
+        }
+    }
+
+    /// The commands of model time `t_s`: the gimbal's, then the vehicle's when there is one.
+    fn send_commands(&mut self, profile: &Profile, t_s: f64) {
+        self.send_command(profile.angles_at(t_s));
+        if let Some(vehicle) = profile.vehicle_at(t_s) {
+            self.send_vehicle(vehicle);
         }
     }
 
@@ -129,6 +165,36 @@ impl StandinPeer {
     }
 }
 
+/// The stand-in's peer on `bus` flying `profile`; refused when the DBC lacks a message it
+/// needs (TVC_CMD, SYNC, TVC_STATE; TVC_VEHICLE_CMD for a profile that commands the vehicle).
+fn peer(bus: LoopbackBus, db: Database, profile: &Profile) -> std::io::Result<StandinPeer> {
+    let (Some(cmd), Some(sync), Some(state)) =
+        (db.message_index("TVC_CMD"), db.message_index("SYNC"), db.message_index("TVC_STATE"))
+    else {
+        return Err(std::io::Error::other("the DBC lacks TVC_CMD, SYNC or TVC_STATE"));
+    };
+    let vehicle_cmd = match (profile.commands_vehicle(), db.message_index("TVC_VEHICLE_CMD")) {
+        (false, _) => None,
+        (true, Some(index)) => Some(index),
+        (true, None) => {
+            return Err(std::io::Error::other("the profile commands the vehicle but the DBC lacks TVC_VEHICLE_CMD"))
+        }
+    };
+    let receivers = vec![E2eReceiver::new(1); db.messages.len()];
+    Ok(StandinPeer {
+        bus,
+        db,
+        cmd,
+        sync,
+        state,
+        vehicle_cmd,
+        vehicle_sender: E2eSender::default(),
+        cmd_sender: E2eSender::default(),
+        receivers,
+        report: StandinReport::default(),
+    })
+}
+
 /// Start the stand-in on `bus` (the far end of the simulator's loopback bus).
 /// `stepped`: drive the simulator's stepped clock for `cycles` cycles, one SYNC
 /// each, waiting for each cycle's TVC_STATE. Otherwise send a command every
@@ -136,40 +202,63 @@ impl StandinPeer {
 pub fn spawn(
     bus: LoopbackBus,
     db: Database,
-    steps: Vec<[f64; 3]>,
+    profile: Profile,
     period_s: f64,
     stepped: bool,
     cycles: u64,
 ) -> std::io::Result<JoinHandle<StandinReport>> {
-    let (Some(cmd), Some(sync), Some(state)) =
-        (db.message_index("TVC_CMD"), db.message_index("SYNC"), db.message_index("TVC_STATE"))
-    else {
-        return Err(std::io::Error::other("the DBC lacks TVC_CMD, SYNC or TVC_STATE"));
-    };
-    let receivers = vec![E2eReceiver::new(1); db.messages.len()];
-    let mut peer = StandinPeer {
-        bus,
-        db,
-        cmd,
-        sync,
-        state,
-        cmd_sender: E2eSender::default(),
-        receivers,
-        report: StandinReport::default(),
-    };
+    let mut peer = peer(bus, db, &profile)?;
     std::thread::Builder::new().name("fc-standin".into()).spawn(move || {
         if stepped {
-            run_stepped(&mut peer, &steps, period_s, cycles);
+            run_stepped(&mut peer, &profile, period_s, cycles);
         } else {
-            run_realtime(&mut peer, &steps, period_s);
+            run_realtime(&mut peer, &profile, period_s);
         }
         peer.report
     })
 }
 
-fn run_stepped(peer: &mut StandinPeer, steps: &[[f64; 3]], period_s: f64, cycles: u64) {
+/// The stand-in of a batch run, played on the loop's thread ([`CyclePeer`]): before cycle k
+/// the commands of model time k·period and SYNC k, after it the telemetry drained, as the
+/// stepped stand-in does on its own thread.
+pub struct InProcessStandin {
+    peer: StandinPeer,
+    profile: Profile,
+    period_s: f64,
+}
+
+impl std::fmt::Debug for InProcessStandin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("InProcessStandin").field("report", &self.peer.report).finish_non_exhaustive()
+    }
+}
+
+impl InProcessStandin {
+    /// The stand-in on `bus` (the far end of the simulator's loopback bus) flying `profile`.
+    pub fn new(bus: LoopbackBus, db: Database, profile: Profile, period_s: f64) -> std::io::Result<Self> {
+        Ok(InProcessStandin { peer: peer(bus, db, &profile)?, profile, period_s })
+    }
+
+    /// What it saw.
+    pub fn report(&self) -> StandinReport {
+        self.peer.report
+    }
+}
+
+impl CyclePeer for InProcessStandin {
+    fn before_cycle(&mut self, cycle: u64) {
+        self.peer.send_commands(&self.profile, cycle as f64 * self.period_s);
+        self.peer.send_sync(cycle);
+    }
+
+    fn after_cycle(&mut self, _cycle: u64) {
+        self.peer.drain();
+    }
+}
+
+fn run_stepped(peer: &mut StandinPeer, profile: &Profile, period_s: f64, cycles: u64) {
     for k in 0..cycles {
-        peer.send_command(command_at(steps, k as f64 * period_s));
+        peer.send_commands(profile, k as f64 * period_s);
         peer.send_sync(k);
         let give_up = Instant::now() + Duration::from_secs(5);
         loop {
@@ -184,14 +273,14 @@ fn run_stepped(peer: &mut StandinPeer, steps: &[[f64; 3]], period_s: f64, cycles
     }
 }
 
-fn run_realtime(peer: &mut StandinPeer, steps: &[[f64; 3]], period_s: f64) {
+fn run_realtime(peer: &mut StandinPeer, profile: &Profile, period_s: f64) {
     let _ = hil_core::clock::minimise_timer_slack();
     let period_ns = (period_s * 1e9) as i64;
     let start = monotonic_ns();
     let mut k = 0i64;
     while !peer.bus.peer_gone() {
         let t_s = (k * period_ns) as f64 * 1e-9;
-        peer.send_command(command_at(steps, t_s));
+        peer.send_commands(profile, t_s);
         peer.drain();
         k += 1;
         sleep_until_ns(start + k * period_ns);
