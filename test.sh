@@ -142,7 +142,7 @@ ensure_venv() {
     want="$(sha256sum "$req" | cut -d' ' -f1) $("$py" -c 'import sys; print(sys.version.split()[0], sys.base_prefix)')"
     stamp="$repo/.venv/.requirements-stamp"
     [[ -f $stamp ]] && have=$(cat "$stamp")
-    if [[ $have == "$want" ]] && "$repo/.venv/bin/python" -c 'import can, cantools, pytest, numpy, scipy' 2>/dev/null; then
+    if [[ $have == "$want" ]] && "$repo/.venv/bin/python" -c 'import can, cantools, pytest, numpy, scipy, distributed' 2>/dev/null; then
         return 0
     fi
     step "creating .venv from tests/requirements.txt with $py (log: $logs/pip.log)"

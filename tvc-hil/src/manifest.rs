@@ -133,7 +133,7 @@ impl Manifest {
     }
 }
 
-/// A manifest value as the TOML value it sets.
+/// A manifest value as the TOML value it sets (a choice may set an array or a table).
 pub(crate) fn json_to_toml(key: &str, value: &serde_json::Value) -> Result<toml::Value, AppError> {
     use serde_json::Value as J;
     Ok(match value {
@@ -143,7 +143,11 @@ pub(crate) fn json_to_toml(key: &str, value: &serde_json::Value) -> Result<toml:
             None => toml::Value::Float(n.as_f64().unwrap_or(f64::NAN)),
         },
         J::String(s) => toml::Value::String(s.clone()),
-        other => return Err(AppError::Usage(format!("manifest key `{key}`: {other} is no scalar value"))),
+        J::Array(items) => toml::Value::Array(items.iter().map(|v| json_to_toml(key, v)).collect::<Result<_, _>>()?),
+        J::Object(map) => toml::Value::Table(
+            map.iter().map(|(k, v)| Ok((k.clone(), json_to_toml(key, v)?))).collect::<Result<_, AppError>>()?,
+        ),
+        J::Null => return Err(AppError::Usage(format!("manifest key `{key}`: null sets nothing"))),
     })
 }
 
