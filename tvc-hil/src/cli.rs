@@ -115,6 +115,15 @@ pub enum CampaignCommand {
         #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=4096))]
         workers: Option<u64>,
     },
+    /// Write DIR/report.html (self-contained) and DIR/report.json: the pass rate with its
+    /// 95 % Wilson interval, each metric's percentiles, histogram and rank correlation
+    /// (Spearman) with each input, the worst runs of each criterion with the command that
+    /// re-runs each alone; and DIR/campaign.csv.
+    Report {
+        /// The campaign directory.
+        #[arg(value_name = "DIR")]
+        dir: PathBuf,
+    },
 }
 
 /// The files with a schema.

@@ -49,6 +49,11 @@ fn dispatch(cli: Cli) -> Result<ExitCode, AppError> {
             println!("campaign: planned {}", manifest.display());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Campaign(CampaignCommand::Report { dir }) => {
+            let (html, json) = campaign::write_report(&dir)?;
+            println!("campaign report: {} and {}", html.display(), json.display());
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Campaign(CampaignCommand::Run { dir, workers }) => {
             let workers =
                 workers.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |n| n as usize);

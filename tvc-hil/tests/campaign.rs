@@ -99,6 +99,19 @@ fn one_worker_or_two_give_the_same_table_and_a_run_alone_the_same_bytes() {
         run(&["run", "--manifest", manifest.to_str().unwrap(), "--index", "5", "--out", alone.to_str().unwrap()]);
     assert!(code == 0 || code == 1, "{o}{e}");
     assert_eq!(read(&alone.join("metrics.json")), read(&one.join("c/runs/000005/metrics.json")));
+    // The report counts what the table says and lists the worst run first.
+    let (code, o, e) = run(&["campaign", "report", one.join("c").to_str().unwrap()]);
+    assert_eq!(code, 0, "{o}{e}");
+    let report: serde_json::Value = serde_json::from_str(&read(&one.join("c/report.json"))).unwrap();
+    let passed = rows[1..].iter().filter(|r| r.contains(",passed,")).count();
+    assert_eq!((report["complete"].as_u64(), report["passed"].as_u64()), (Some(8), Some(passed as u64)));
+    let [lo, hi] = [0, 1].map(|k| report["pass_rate_wilson95"][k].as_f64().unwrap());
+    assert!(lo <= passed as f64 / 8.0 && passed as f64 / 8.0 <= hi);
+    let rms = values("tracking.pitch_rms_deg");
+    let worst = rms.iter().cloned().fold(f64::MIN, f64::max);
+    assert_eq!(report["worst"][0]["value"].as_f64(), Some(worst));
+    assert!(report["worst"][0]["command"].as_str().unwrap().contains("--index"));
+    assert!(read(&one.join("c/report.html")).contains("Wilson"));
 }
 
 #[test]

@@ -3,6 +3,7 @@
 //! --index N`), as a cluster's scheduler would start them.
 
 mod pool;
+mod report;
 mod sample;
 mod spec;
 mod table;
@@ -19,6 +20,7 @@ use sample::{cholesky, correlate, uniforms, Drawn};
 use spec::Spec;
 
 pub(crate) use pool::run_campaign;
+pub(crate) use report::write_report;
 
 /// The files of a campaign directory.
 pub(crate) const MANIFEST: &str = "manifest.jsonl";
