@@ -180,3 +180,90 @@ class Loop:
                 f = ch.stiffness * (s[THETA] / ch.ratio - s[X]) + ch.damping * (s[OMEGA] / ch.ratio - s[V])
                 peak = max(peak, abs(f))
         return peak
+
+
+class VoltageLoop:
+    """A `drive_voltage` board (`ema_board.VoltageBoard`'s law: P-P cascade, i_q = τ/K_t with
+    i_d = 0, dq current PIs with back-EMF feedforward at the loop rate) on the chain, the drive's
+    lag replaced by the q winding: `L_q·i_q' = v_q − R·i_q − p·ψ·ω`, torque `K_t·i_q`,
+    `K_t = 1.5·p·ψ` (state TAU = K_t·i_q). The d axis is left out: with i_d ≈ 0 its current and
+    the reluctance torque stay second order. Linear while the limits are not reached."""
+
+    def __init__(self, chain: Chain, design, motor, period_s: float, w_c: float = 300.0, substeps: int = 10):
+        from .ema_board import CurrentLoops
+
+        self.chain, self.design, self.motor = chain, design, motor
+        self.period_s, self.substeps, self.w_c = period_s, substeps, w_c
+        self.kt = 1.5 * motor.pole_pairs * motor.flux_wb
+        a, b = chain.continuous()
+        p, lq = motor.pole_pairs, motor.lq_h
+        a[TAU, :] = 0.0
+        a[TAU, TAU] = -motor.resistance_ohm / lq
+        a[TAU, OMEGA] = -self.kt * p * motor.flux_wb / lq
+        b[TAU, :] = 0.0
+        b[TAU, 0] = self.kt / lq
+        self.a, self.b = a, b
+        self.ad, self.bd = zoh(a, b, period_s)
+        self.af, self.bf = zoh(a, b, period_s / substeps)
+        self._loops = lambda: CurrentLoops(motor, w_c, period_s)
+
+    def _run(self, ref, cycles, kick=None, noise=None):
+        """Strokes at each cycle's end, and the v_q's; `kick` = (column, substep): a unit
+        disturbance in that substep of cycle 0; `noise` = (state index): a unit error in that
+        measurement of cycle 0's end (as the board reads it in cycle 1)."""
+        loops = self._loops()
+        s = np.zeros(5)
+        xs, vs = [], []
+        for k in range(cycles):
+            if k == 0:
+                vq = 0.0
+            else:
+                meas = s.copy()
+                if noise is not None and k == 1:
+                    meas[noise] += 1.0
+                t = self.design.torque(ref(k), meas[X], meas[OMEGA]) if kick is None and noise is None else \
+                    self.design.kv * (self.design.kp * self.design.ratio_rad_per_m * (0.0 - meas[X]) - meas[OMEGA])
+                vq = loops.volts((0.0, t / self.kt), (0.0, meas[TAU] / self.kt),
+                                 self.motor.pole_pairs * meas[OMEGA])[1]
+            if kick is None or k > 0:
+                s = self.ad @ s + self.bd[:, 0] * vq
+            else:
+                col, j = kick
+                for i in range(self.substeps):
+                    s = self.af @ s + self.bf[:, 0] * vq + (self.bf[:, col] if i == j else 0.0)
+            xs.append(s[X])
+            vs.append(vq)
+            if kick is not None or noise is not None:
+                loops.integral[0] = 0.0  # the d axis stays out of the linear loop
+        return np.array(xs), np.array(vs)
+
+    def response(self, ref, cycles: int):
+        """(strokes, v_q, speeds, i_q) of the reference response."""
+        loops = self._loops()
+        s = np.zeros(5)
+        out = []
+        for k in range(cycles):
+            vq = 0.0
+            if k > 0:
+                t = self.design.torque(ref(k), s[X], s[OMEGA])
+                vq = loops.volts((0.0, t / self.kt), (0.0, s[TAU] / self.kt), self.motor.pole_pairs * s[OMEGA])[1]
+            s = self.ad @ s + self.bd[:, 0] * vq
+            out.append((s[X], vq, s[OMEGA], s[TAU] / self.kt))
+        return np.array(out).T
+
+    def l1_gain(self, column: int, horizon: int = 600) -> float:
+        return sum(float(np.sum(np.abs(self._run(lambda k: 0.0, horizon, kick=(column, j))[0])))
+                   for j in range(self.substeps))
+
+    def l1_noise(self, index: int, horizon: int = 600) -> float:
+        return float(np.sum(np.abs(self._run(lambda k: 0.0, horizon, noise=index)[0])))
+
+    def peak_chain_force(self, ref, cycles: int) -> float:
+        _, vq, _, _ = self.response(ref, cycles)
+        ch, s, peak = self.chain, np.zeros(5), 0.0
+        for u in vq:
+            for _ in range(self.substeps):
+                s = self.af @ s + self.bf[:, 0] * u
+                f = ch.stiffness * (s[THETA] / ch.ratio - s[X]) + ch.damping * (s[OMEGA] / ch.ratio - s[V])
+                peak = max(peak, abs(f))
+        return peak
