@@ -29,6 +29,9 @@ import numpy as np
 
 # State: rotor angle θ, rotor speed ω, load stroke x, stroke rate v, delivered torque τ.
 THETA, OMEGA, X, V, TAU = range(5)
+# Size of the measurement error whose response `VoltageLoop.l1_noise` scales (small enough to
+# keep the board's torque limit out of the linear response).
+NOISE_PROBE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -209,8 +212,8 @@ class VoltageLoop:
 
     def _run(self, ref, cycles, kick=None, noise=None):
         """Strokes at each cycle's end, and the v_q's; `kick` = (column, substep): a unit
-        disturbance in that substep of cycle 0; `noise` = (state index): a unit error in that
-        measurement of cycle 0's end (as the board reads it in cycle 1)."""
+        disturbance in that substep of cycle 0; `noise` = (state index): an error in that
+        measurement of cycle 0's end (as the board reads it in cycle 1), of size NOISE_PROBE."""
         loops = self._loops()
         s = np.zeros(5)
         xs, vs = [], []
@@ -220,9 +223,8 @@ class VoltageLoop:
             else:
                 meas = s.copy()
                 if noise is not None and k == 1:
-                    meas[noise] += 1.0
-                t = self.design.torque(ref(k), meas[X], meas[OMEGA]) if kick is None and noise is None else \
-                    self.design.kv * (self.design.kp * self.design.ratio_rad_per_m * (0.0 - meas[X]) - meas[OMEGA])
+                    meas[noise] += NOISE_PROBE
+                t = self.design.torque(ref(k), meas[X], meas[OMEGA])
                 vq = loops.volts((0.0, t / self.kt), (0.0, meas[TAU] / self.kt),
                                  self.motor.pole_pairs * meas[OMEGA])[1]
             if kick is None or k > 0:
@@ -233,8 +235,6 @@ class VoltageLoop:
                     s = self.af @ s + self.bf[:, 0] * vq + (self.bf[:, col] if i == j else 0.0)
             xs.append(s[X])
             vs.append(vq)
-            if kick is not None or noise is not None:
-                loops.integral[0] = 0.0  # the d axis stays out of the linear loop
         return np.array(xs), np.array(vs)
 
     def response(self, ref, cycles: int):
@@ -256,7 +256,7 @@ class VoltageLoop:
                    for j in range(self.substeps))
 
     def l1_noise(self, index: int, horizon: int = 600) -> float:
-        return float(np.sum(np.abs(self._run(lambda k: 0.0, horizon, noise=index)[0])))
+        return float(np.sum(np.abs(self._run(lambda k: 0.0, horizon, noise=index)[0]))) / NOISE_PROBE
 
     def peak_chain_force(self, ref, cycles: int) -> float:
         _, vq, _, _ = self.response(ref, cycles)
