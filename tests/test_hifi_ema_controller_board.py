@@ -31,11 +31,10 @@ Asserted: every stroke within that of the linear prediction, and the final strok
 within the static dead band (F_S + 0.2·k_g·x)/(N²·Kv·Kp) + cogging/(N·Kv·Kp) + b/2 of the
 linear model's. What is not bounded: the real current loop's sampling and voltage limits
 against the first-order lag (the demand stays below the torque limit and the back-EMF far below
-the bus voltage, checked), the simulator's integrator at 100 us (the chain mode, ~740 rad/s,
-is resolved 85 times per period).
+the bus voltage, checked), the simulator's integrator at 100 us (the chain mode, 738 rad/s,
+gets 85 physics steps per oscillation).
 """
 
-import math
 import tomllib
 
 import numpy as np
@@ -118,4 +117,3 @@ def test_board_tracks_on_the_high_fidelity_chain(tvc_hil_bin, vcan_iface, dbc_pa
                               f"(bound {dynamic * 1e3:.4f} mm)")
     assert abs(got[-1] - want[-1]) <= static, (f"final stroke {got[-1] * 1e3:.4f} mm, linear {want[-1] * 1e3:.4f} "
                                                f"mm, static band {static * 1e3:.4f} mm")
-    assert math.isfinite(got[-1])
