@@ -28,7 +28,7 @@ band |e| ≤ F/(N²·Kv·Kp)):
 - backlash/2 (inside the play the nut and the load are apart by up to b/2 with only the
   preload spring between them) plus ½ LSB of the stroke reading.
 Asserted: every stroke within that of the linear prediction, and the final stroke (at rest)
-within the static dead band (F_S + 0.2·k_g·x)/(N²·Kv·Kp) + cogging/(N·Kv·Kp) + b/2 of the
+within the static dead band (F_S + 0.2·k_g·x)/(N²·Kv·Kp) (0.2: that efficiency factor) + cogging/(N·Kv·Kp) + b/2 of the
 linear model's. What is not bounded: the real current loop's sampling and voltage limits
 against the first-order lag (the demand stays below the torque limit and the back-EMF far below
 the bus voltage, checked), the simulator's integrator at 100 us (the chain mode, 738 rad/s,
@@ -82,7 +82,7 @@ def tolerance(c: dict, loop: Loop, dem, states, peak_force: float):
     half_play = t["backlash_m"] / 2
     dynamic = loop.l1_gain(1) * nut + loop.l1_gain(2) * (cogging + loss_torque + quant) + half_play + 1e-6
     stiff = n * n * loop.kv * loop.kp
-    static = (t["breakaway_friction_n"] + 0.2 * ch.spring * STEP_M) / stiff + cogging * n / stiff + half_play + 1e-6
+    static = (t["breakaway_friction_n"] + eff * ch.spring * STEP_M) / stiff + cogging * n / stiff + half_play + 1e-6
     return dynamic, static
 
 
