@@ -294,6 +294,12 @@ pub struct ActuatorConfig {
     #[serde(default)]
     #[garde(skip)]
     pub inverter: Option<ema_models::InverterParams>,
+    /// The actuator's own DC link (`[actuator.dc_bus]`, with an optional
+    /// `[actuator.dc_bus.chopper]`): supply resistance and current limit, capacitor, brake
+    /// chopper (PDE 3–4). Absent: an ideal source at `pde.dc_bus_voltage_v`.
+    #[serde(default)]
+    #[garde(skip)]
+    pub dc_bus: Option<ema_models::DcBusParams>,
 }
 
 impl ActuatorConfig {
@@ -321,6 +327,7 @@ impl ActuatorConfig {
             transmission: self.transmission.clone(),
             thermal: self.thermal.clone(),
             inverter: self.inverter,
+            dc_bus: self.dc_bus,
         }
     }
 }

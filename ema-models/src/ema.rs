@@ -9,6 +9,7 @@
 //! matter (torque re-enabled, a fault switched) are detected here against the last input.
 
 use crate::controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
+use crate::dc_bus::{DcBus, DcBusModel, DcBusOutput, DcLink, IdealSource};
 use crate::inverter::Inverter;
 use crate::motor::{MotorModel, Phase};
 use crate::params::{EmaParams, ParamError};
@@ -62,6 +63,9 @@ pub struct EmaOutputs {
     pub temperatures_c: [f64; crate::thermal::MAX_THERMAL_NODES],
     /// The winding's temperature, °C (0 without a thermal network).
     pub winding_temperature_c: f64,
+    /// The DC bus over the step (PDE 3–4; with no `[actuator.dc_bus]` the ideal source's
+    /// figures; all zero for the torque-fed drives).
+    pub dc_bus: DcBusOutput,
     /// A controller limit was active.
     pub limited: bool,
 }
@@ -87,6 +91,8 @@ pub struct Ema {
     thermal: Option<ThermalNetwork>,
     /// The inverter's losses (voltage-fed drives with device figures).
     inverter: Option<Inverter>,
+    /// The DC bus the inverter runs on (voltage-fed drives).
+    bus: Option<DcBusModel>,
 }
 
 /// What drives the actuator this step: exactly one source.
@@ -153,6 +159,11 @@ pub struct LineFaults {
     /// [`crate::motor::PmsmDq::set_open_phase`]). With `winding_short` too, the shorted
     /// terminals close the healthy phases' loop on itself.
     pub open_phase: Option<Phase>,
+    /// Share of the supply's open-circuit voltage lost, 0..=1 (a sag; 1: a brown-out to
+    /// nothing), with `[actuator.dc_bus]`.
+    pub supply_sag: f64,
+    /// The brake chopper open: its resistor is never switched in (with a chopper).
+    pub chopper_open: bool,
 }
 
 impl Ema {
@@ -187,6 +198,10 @@ impl Ema {
                 .as_ref()
                 .zip(params.pde.current_loops())
                 .map(|(inv, loops)| Inverter::new(inv, loops.dc_bus_voltage_v)),
+            bus: params.pde.current_loops().map(|loops| match &params.dc_bus {
+                Some(bus) => DcBusModel::Link(DcLink::new(bus, loops.dc_bus_voltage_v)),
+                None => DcBusModel::Ideal(IdealSource::new(loops.dc_bus_voltage_v)),
+            }),
         })
     }
 
@@ -217,6 +232,10 @@ impl Ema {
             }
             if faults.open_phase != self.faults.open_phase {
                 self.motor.set_open_phase(faults.open_phase);
+            }
+            if let Some(link) = self.bus.as_mut().and_then(DcBusModel::link_mut) {
+                link.set_supply_factor(1.0 - faults.supply_sag);
+                link.set_chopper_open(faults.chopper_open);
             }
             self.faults = faults;
         }
@@ -266,6 +285,14 @@ impl Ema {
     pub fn drive(&mut self, input: &EmaInput, load: StrokeState, dt: f64) -> LoadPort {
         self.take_switches(input);
         let pole_pairs = self.motor.pole_pairs();
+        if let Some(DcBusModel::Link(link)) = &self.bus {
+            // The drive measures its bus: its modulator, voltage limit and losses follow it.
+            let v = link.voltage_v().max(1e-6);
+            self.pde.set_dc_bus_voltage(v);
+            if let Some(inv) = &mut self.inverter {
+                inv.set_dc_bus_voltage(v);
+            }
+        }
         let idle = ControllerOutput { torque_demand_n_m: 0.0, speed_ref_rad_s: 0.0, limited: false };
         if let EmaDemand::Stroke { stroke_m } = input.demand {
             self.out.stroke_cmd_m = stroke_m;
@@ -308,6 +335,10 @@ impl Ema {
             (Some(inv), DriveOutput::PhaseVoltages { volts }) => inv.losses(motor.phase_currents_a, volts),
             _ => Default::default(),
         };
+        if let Some(bus) = &mut self.bus {
+            // The inverter draws the motor's terminal power and its own losses from the bus.
+            self.out.dc_bus = bus.step(motor.electrical_power_w + self.out.inverter_losses.total_w, dt);
+        }
         if let Some(net) = &mut self.thermal {
             // The step's losses heat the network; the winding's new temperature sets the
             // resistance of the next step.
@@ -382,6 +413,11 @@ impl Ema {
         [drive, speed_loop].into_iter().fold(mechanical, |worst, r| if r.0 > worst.0 { r } else { worst })
     }
 
+    /// Energy stored in the DC link's capacitor, J (0 for an ideal source).
+    pub fn dc_bus_stored_energy_j(&self) -> f64 {
+        self.bus.as_ref().map_or(0.0, DcBus::stored_energy_j)
+    }
+
     /// Energy stored in the motor (windings' magnetic energy, cogging potential), J.
     pub fn motor_stored_energy_j(&self) -> f64 {
         self.motor.stored_energy_j(self.shaft)
@@ -394,7 +430,7 @@ impl Ema {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::params::{
         ControllerParams, FieldOrientedDriveParams, MotorParams, PdeParams, PwmDriveParams, RawMotorParams,
@@ -430,6 +466,7 @@ mod tests {
             transmission: TransmissionParams::L1 { lead_m: 0.005 },
             thermal: None,
             inverter: None,
+            dc_bus: None,
         }
     }
 
@@ -867,6 +904,10 @@ mod tests {
         assert!((zero_band - backlash).abs() <= 2.0 * step, "dead band {zero_band} m vs backlash {backlash} m");
     }
 
+    pub(crate) fn electric_for(transmission_level: u8) -> EmaParams {
+        electric(transmission_level)
+    }
+
     fn electric(transmission_level: u8) -> EmaParams {
         let mut p = if transmission_level == 1 { params() } else { compliant(transmission_level) };
         p.pde = RawPdeParams {
@@ -1223,5 +1264,87 @@ mod tests {
         let mut torque_fed = params();
         torque_fed.inverter = Some(inv);
         assert!(torque_fed.validate().unwrap_err().to_string().contains("voltage-fed"));
+    }
+}
+
+#[cfg(test)]
+mod dc_bus_tests {
+    use super::*;
+    use crate::params::{ChopperParams, DcBusParams, MotorParams};
+
+    /// The high-fidelity chain, PDE 3 / motor 3 / transmission 6 (compliant screw with play,
+    /// friction and efficiency), with inverter losses, on a DC link of 0.1 Ω, 2 mF and a
+    /// chopper at 275/272 V through 20 Ω.
+    pub(crate) fn hifi() -> EmaParams {
+        let mut p = super::tests::electric_for(6);
+        p.motor = MotorParams::L3 { machine: *p.motor.machine().unwrap(), losses: crate::motor::tests::losses() };
+        p.inverter = Some(crate::inverter::tests::figures());
+        p.dc_bus = Some(DcBusParams {
+            supply_resistance_ohm: 0.1,
+            supply_current_limit_a: None,
+            capacitance_f: 2e-3,
+            chopper: Some(ChopperParams { on_voltage_v: 275.0, off_voltage_v: 272.0, resistance_ohm: 20.0 }),
+        });
+        p
+    }
+
+    /// One step on a free mass (semi-implicit Euler), as the stand does.
+    fn step(ema: &mut Ema, load: &mut StrokeState, mass: f64, input: &EmaInput, dt: f64) {
+        let port = ema.drive(input, *load, dt);
+        let accel = port.force_n / (mass + port.rigid_mass_kg);
+        load.stroke_rate_m_s += accel * dt;
+        load.stroke_m += load.stroke_rate_m_s * dt;
+        ema.complete(accel, *load, dt);
+    }
+
+    /// Over a doublet that accelerates and brakes the load (the braking regenerates: the bus
+    /// rises above the supply's 270 V and the chopper cuts in), the energy the supply's source
+    /// gives is what the chain stores and dissipates, within 0.5%: the supply's resistance,
+    /// the capacitor's ½CV², the chopper, the inverter's conduction and switching, the motor's
+    /// copper, core, friction and magnet losses, its windings' ½Li² and cogging potential,
+    /// the screw's losses and spring, the kinetic energies of rotor and load.
+    #[test]
+    fn the_power_balance_closes_from_the_supply_to_the_load() {
+        let p = hifi();
+        let mass = 150.0;
+        let moved = mass + 2.0; // the compliant screw's nut-side mass (transmission 6)
+        let mut ema = Ema::new(&p, mass).unwrap();
+        let mut load = StrokeState::default();
+        ema.reset_to(load);
+        let initial = ema.motor_stored_energy_j() + ema.dc_bus_stored_energy_j();
+        let dt = 1e-6;
+        let (mut source, mut dissipated) = (0.0, 0.0);
+        let (mut v_min, mut v_max, mut chopped) = (f64::MAX, f64::MIN, 0.0);
+        for i in 0..400_000 {
+            let cmd = if i < 200_000 { 0.005 } else { -0.003 };
+            step(&mut ema, &mut load, mass, &EmaInput::stroke(cmd), dt);
+            let o = ema.outputs();
+            let b = o.dc_bus;
+            source += (b.supply_power_w + b.supply_loss_w) * dt;
+            dissipated += (b.supply_loss_w
+                + b.chopper_power_w
+                + o.inverter_losses.total_w
+                + o.motor_loss_w
+                + o.transmission_loss_w)
+                * dt;
+            chopped += b.chopper_power_w * dt;
+            v_min = v_min.min(b.voltage_v);
+            v_max = v_max.max(b.voltage_v);
+        }
+        let stored = ema.rotor_kinetic_energy_j()
+            + 0.5 * moved * load.stroke_rate_m_s.powi(2)
+            + ema.stored_energy_j(load)
+            + ema.motor_stored_energy_j()
+            + ema.dc_bus_stored_energy_j()
+            - initial;
+        let residual = source - stored - dissipated;
+        assert!(
+            v_min < 270.0 && v_max > 275.0 && chopped > 0.1,
+            "no sag or regeneration: {v_min}..{v_max} V, chopper {chopped} J"
+        );
+        assert!(
+            residual.abs() < 0.005 * source.abs().max(dissipated),
+            "source {source} J, stored {stored} J, dissipated {dissipated} J, residual {residual} J"
+        );
     }
 }

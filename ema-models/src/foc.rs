@@ -130,6 +130,21 @@ impl FieldOrientedDrive {
         [i_d, i_q]
     }
 
+    /// Run on a DC bus of `dc_bus_v` (V) from now on: the voltage limit `V_dc/√3` follows it.
+    pub fn set_dc_bus_voltage(&mut self, dc_bus_v: f64) {
+        self.voltage_limit_v = linear_voltage_limit(dc_bus_v);
+    }
+
+    /// The current limit from now on, A (a derating).
+    pub fn set_current_limit_a(&mut self, limit_a: f64) {
+        self.current_limit_a = limit_a;
+    }
+
+    /// The configured current limit, A (infinite without one).
+    pub fn current_limit_a(&self) -> f64 {
+        self.current_limit_a
+    }
+
     /// The current reference of the last control update, A.
     pub fn last_reference_dq(&self) -> [f64; 2] {
         self.reference_a
@@ -368,5 +383,31 @@ mod tests {
         assert!((k_t * (0.05 + (0.8e-3 - 1.0e-3) * i_d) * i_q - demand).abs() < 1e-12);
         let (_, torque, _) = settle(&mut drive, &mp, speed, demand, 50_000);
         assert!((torque - demand).abs() < 0.01 * demand, "torque {torque} N·m vs {demand}");
+    }
+
+    /// A drive told its bus is now 108 V (a sagging DC link) behaves as one built on 108 V:
+    /// the same voltages, step for step, through the voltage limit of the bus.
+    #[test]
+    fn the_voltage_limit_follows_the_measured_bus() {
+        use crate::ports::{Motor, ShaftState};
+        let (mut built, mut motor_a) = drive_and_motor(108.0);
+        let (mut told, mut motor_b) = drive_and_motor(270.0);
+        told.set_dc_bus_voltage(108.0);
+        let mut shaft = ShaftState { angle_rad: 0.0, speed_rad_s: 300.0 };
+        let mut limited = 0;
+        for _ in 0..20_000 {
+            let a = built.step(3.0, motor_a.feedback(shaft), 1e-6);
+            let b = told.step(3.0, motor_b.feedback(shaft), 1e-6);
+            assert_eq!(a, b);
+            let DriveOutput::PhaseVoltages { volts } = a else { panic!("torque from a dq drive") };
+            let v = abc_to_dq(volts, 4.0 * (shaft.angle_rad + 0.5 * 300.0 * 1e-6));
+            if v[0].hypot(v[1]) > 0.999 * 108.0 / 3f64.sqrt() {
+                limited += 1;
+            }
+            motor_a.step(a, shaft, 1e-6);
+            motor_b.step(b, shaft, 1e-6);
+            shaft.angle_rad += 300.0 * 1e-6;
+        }
+        assert!(limited > 10_000, "the 108 V limit held only {limited} steps");
     }
 }

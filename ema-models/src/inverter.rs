@@ -41,6 +41,11 @@ impl Inverter {
         Inverter { p: *p, dc_bus_v }
     }
 
+    /// The DC bus the switching energies scale with from now on, V.
+    pub fn set_dc_bus_voltage(&mut self, dc_bus_v: f64) {
+        self.dc_bus_v = dc_bus_v;
+    }
+
     /// The losses with phase currents `i` (A) and phase-to-neutral voltages `v` (V, the
     /// mean over the step).
     pub fn losses(&self, i: [f64; 3], v: [f64; 3]) -> InverterLosses {

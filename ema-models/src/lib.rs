@@ -14,6 +14,7 @@
 #![deny(missing_docs, missing_debug_implementations)]
 
 pub mod controller;
+pub mod dc_bus;
 pub mod dq;
 pub mod ema;
 pub mod foc;
@@ -31,10 +32,10 @@ pub use controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeCont
 pub use ema::{Ema, EmaDemand, EmaInput, EmaOutputs, LineFaults};
 pub use motor::{MotorModel, Phase, PmsmDq};
 pub use params::{
-    ranges, Backlash, Compliance, CompliantScrewParams, ControllerParams, DryFriction, EmaParams,
-    FieldOrientedDriveParams, InverterParams, MotorLossParams, MotorParams, ParamError, PdeParams, PmsmParams,
-    PwmDriveParams, ScrewEfficiency, SecondOrderDriveParams, ThermalNodeParams, ThermalParams, TorqueSourceParams,
-    TransmissionParams, ViscousFriction,
+    ranges, Backlash, ChopperParams, Compliance, CompliantScrewParams, ControllerParams, DcBusParams, DryFriction,
+    EmaParams, FieldOrientedDriveParams, InverterParams, MotorLossParams, MotorParams, ParamError, PdeParams,
+    PmsmParams, PwmDriveParams, ScrewEfficiency, SecondOrderDriveParams, ThermalNodeParams, ThermalParams,
+    TorqueSourceParams, TransmissionParams, ViscousFriction,
 };
 pub use pde::PdeModel;
 pub use ports::{

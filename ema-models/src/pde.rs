@@ -113,6 +113,25 @@ impl PdeModel {
 }
 
 impl PdeModel {
+    /// The field-oriented current loops of levels 3–4.
+    pub fn current_loops_mut(&mut self) -> Option<&mut FieldOrientedDrive> {
+        match self {
+            PdeModel::FieldOriented(d) => Some(d),
+            PdeModel::Pwm(d) => Some(d.control_mut()),
+            _ => None,
+        }
+    }
+
+    /// Run on a DC bus of `dc_bus_v` (V) from the next step on (levels 3–4; the others take a
+    /// torque and ignore it).
+    pub fn set_dc_bus_voltage(&mut self, dc_bus_v: f64) {
+        match self {
+            PdeModel::FieldOriented(d) => d.set_dc_bus_voltage(dc_bus_v),
+            PdeModel::Pwm(d) => d.set_dc_bus_voltage(dc_bus_v),
+            _ => {}
+        }
+    }
+
     /// Fastest rate the physics step must resolve, rad/s (0 when none), and what it is: the
     /// bandwidth of the current loop that level 3 samples at the step, or level 4's carrier.
     pub fn fastest_rate_rad_s(&self) -> (f64, &'static str) {

@@ -63,6 +63,11 @@ impl Modulator {
         }
     }
 
+    /// Switch between the rails of a DC bus of `dc_bus_v` (V) from the next step on.
+    pub fn set_dc_bus_voltage(&mut self, dc_bus_v: f64) {
+        self.dc_bus_v = dc_bus_v;
+    }
+
     /// Carrier period, s.
     pub fn carrier_period_s(&self) -> f64 {
         self.carrier_period_s
@@ -132,6 +137,7 @@ pub struct PwmInverterDrive {
     control: FieldOrientedDrive,
     modulator: Modulator,
     carrier_hz: f64,
+    dead_time_s: f64,
     /// Mean leg voltage added along each reference current's sign, V (0 without compensation).
     dead_time_compensation_v: f64,
 }
@@ -145,12 +151,28 @@ impl PwmInverterDrive {
             control: FieldOrientedDrive::new(&pde.current_loops, motor),
             modulator: Modulator::new(dc_bus_v, carrier_hz, dead_time_s),
             carrier_hz,
+            dead_time_s,
             dead_time_compensation_v: if pde.dead_time_compensation {
                 dead_time_s * carrier_hz * dc_bus_v
             } else {
                 0.0
             },
         }
+    }
+
+    /// Run on a DC bus of `dc_bus_v` (V) from the next step on: the modulator's rails, the
+    /// loops' voltage limit and the dead-time compensation follow the measured bus.
+    pub fn set_dc_bus_voltage(&mut self, dc_bus_v: f64) {
+        self.modulator.set_dc_bus_voltage(dc_bus_v);
+        self.control.set_dc_bus_voltage(dc_bus_v);
+        if self.dead_time_compensation_v > 0.0 {
+            self.dead_time_compensation_v = self.dead_time_s * self.carrier_hz * dc_bus_v;
+        }
+    }
+
+    /// The current loops.
+    pub fn control_mut(&mut self) -> &mut FieldOrientedDrive {
+        &mut self.control
     }
 
     /// The carrier's angular frequency, rad/s: the physics step must resolve it.
@@ -454,5 +476,27 @@ mod tests {
         let mean = |v: &[f64]| v[v.len() - per_period..].iter().sum::<f64>() / per_period as f64;
         assert!((mean(&iq) - 15.0).abs() < 0.01 * 15.0, "mean i_q {} A", mean(&iq));
         assert!((mean(&torque) - 4.5).abs() < 0.01 * 4.5, "mean torque {} N·m", mean(&torque));
+    }
+
+    /// A PWM drive told its bus is now 200 V switches as one built on 200 V: its rails, its
+    /// loops' voltage limit and its dead-time compensation follow the measured bus.
+    #[test]
+    fn the_switched_voltages_follow_the_measured_bus() {
+        let mp = motor_params(0.2, 1e-3);
+        let mut built_params = drive_params(1e-6);
+        built_params.dc_bus_voltage_v = Some(200.0);
+        let mut built = PwmInverterDrive::new(&built_params.pwm(), &mp.machine());
+        let mut told = PwmInverterDrive::new(&drive_params(1e-6).pwm(), &mp.machine());
+        told.set_dc_bus_voltage(200.0);
+        let (mut motor_a, mut motor_b) = (PmsmDq::from_params(&mp), PmsmDq::from_params(&mp));
+        let mut shaft = ShaftState { angle_rad: 0.2, speed_rad_s: 400.0 };
+        for _ in 0..5_000 {
+            let a = built.step(4.0, motor_a.feedback(shaft), 1e-6);
+            let b = told.step(4.0, motor_b.feedback(shaft), 1e-6);
+            assert_eq!(a, b);
+            motor_a.step(a, shaft, 1e-6);
+            motor_b.step(b, shaft, 1e-6);
+            shaft.angle_rad += 400.0 * 1e-6;
+        }
     }
 }

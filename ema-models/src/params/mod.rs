@@ -26,6 +26,7 @@ macro_rules! schema_of_raw {
 pub(crate) use schema_of_raw;
 
 mod check;
+mod dc_bus;
 mod inverter;
 mod motor;
 mod pde;
@@ -36,6 +37,7 @@ use serde::Deserialize;
 
 use check::positive;
 pub use check::{ranges, ParamError};
+pub use dc_bus::{ChopperParams, DcBusParams};
 pub use inverter::InverterParams;
 #[cfg(test)]
 pub(crate) use motor::RawMotorParams;
@@ -112,6 +114,9 @@ pub struct EmaParams {
     /// The inverter's device figures, for its conduction and switching losses (PDE 3–4;
     /// absent: ideal switches).
     pub inverter: Option<InverterParams>,
+    /// The actuator's DC link: supply resistance and current limit, capacitor, brake chopper
+    /// (PDE 3–4; absent: an ideal source at `pde.dc_bus_voltage_v`).
+    pub dc_bus: Option<DcBusParams>,
 }
 
 impl EmaParams {
@@ -140,6 +145,12 @@ impl EmaParams {
                 }
                 _ => {}
             }
+        }
+        if let Some(bus) = &self.dc_bus {
+            let Some(loops) = self.pde.current_loops() else {
+                return Err(ParamError::new("dc_bus", "needs a voltage-fed drive (PDE level 3 or 4)"));
+            };
+            bus.validate(loops.dc_bus_voltage_v).map_err(|e| e.within("dc_bus"))?;
         }
         // Paper 5.3: PDE levels 1-2 drive only motor level 1, levels 3-4 only motor levels 2-3.
         let pde_torque_output = self.pde.level() <= 2;
@@ -300,6 +311,7 @@ mod tests {
             transmission: TransmissionParams { level: 1, lead_m: 0.005, ..Default::default() }.typed(),
             thermal: None,
             inverter: None,
+            dc_bus: None,
         };
         let msg = ema.validate().unwrap_err().to_string();
         assert!(msg.contains("PDE level 4 cannot drive motor level 1"), "{msg}");

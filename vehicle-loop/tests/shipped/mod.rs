@@ -42,6 +42,9 @@ pub struct ActuatorTable {
     /// Inverter losses.
     #[serde(default)]
     pub inverter: Option<ema_models::InverterParams>,
+    /// DC bus.
+    #[serde(default)]
+    pub dc_bus: Option<ema_models::DcBusParams>,
 }
 
 /// A shipped configuration's physics tables.
@@ -74,6 +77,7 @@ impl Shipped {
                     transmission: a.transmission.clone(),
                     thermal: a.thermal.clone(),
                     inverter: a.inverter,
+                    dc_bus: a.dc_bus,
                 },
             })
             .collect()
