@@ -300,6 +300,12 @@ pub struct ActuatorConfig {
     #[serde(default)]
     #[garde(skip)]
     pub dc_bus: Option<ema_models::DcBusParams>,
+    /// The board's trips (over-current, over-/under-voltage, over-temperature) and its
+    /// thermal derating of the current limit (`[actuator.protection]`, with an optional
+    /// `[actuator.protection.derating]`). Absent: none.
+    #[serde(default)]
+    #[garde(skip)]
+    pub protection: Option<ema_models::ProtectionParams>,
 }
 
 impl ActuatorConfig {
@@ -328,6 +334,7 @@ impl ActuatorConfig {
             thermal: self.thermal.clone(),
             inverter: self.inverter,
             dc_bus: self.dc_bus,
+            protection: self.protection.clone(),
         }
     }
 }

@@ -17,6 +17,11 @@
 //!   `winding_short` (the motor's terminals shorted: its back-EMF drives braking currents),
 //!   `open_phase` (`phase` = "a", "b" or "c" disconnected: the other two carry one current
 //!   in series, so a balanced drive's torque ripples at twice the electrical frequency).
+//! - Power and heat faults on an actuator (issue 16): `supply_sag` (`value` = the share of
+//!   the supply's open-circuit voltage lost, 0..=1; 1 is a brown-out to nothing; with
+//!   `[actuator.dc_bus]`), `chopper_open` (the brake chopper never switches its resistor in;
+//!   with `[actuator.dc_bus.chopper]`), `cooling_loss` (the thermal network's resistances to
+//!   the ambient multiplied by `value`, 1..=1e3; with `[actuator.thermal]`).
 //! - Bus faults on the simulator's own side, on the frames of the `target` message:
 //!   `drop` (not sent), `corrupt` (bit 0 of the first payload byte flipped: the receiver's CRC
 //!   must catch it), `delay` (sent `value` cycles late), `stop_sending` (the simulator sends
@@ -55,6 +60,13 @@ pub enum FaultKind {
     WindingShort,
     /// One motor phase (`phase`) is disconnected (motor levels 2–3).
     OpenPhase,
+    /// The supply loses `value` (0..=1) of its open-circuit voltage (`[actuator.dc_bus]`).
+    SupplySag,
+    /// The brake chopper never switches its resistor in (`[actuator.dc_bus.chopper]`).
+    ChopperOpen,
+    /// The thermal resistances to the ambient are multiplied by `value`, 1..=1e3
+    /// (`[actuator.thermal]`).
+    CoolingLoss,
     /// The target message is not sent.
     Drop,
     /// The target message's first payload byte has bit 0 flipped.
@@ -82,6 +94,9 @@ impl FaultKind {
                 | BacklashGrowth
                 | WindingShort
                 | OpenPhase
+                | SupplySag
+                | ChopperOpen
+                | CoolingLoss
         )
     }
     fn on_message(self) -> bool {
@@ -119,7 +134,9 @@ pub struct FaultConfig {
     /// transducer, rad/s (±10), m/s² (±1000) or m (±1e4) on a gyro, an accelerometer or the
     /// altimeter, N for
     /// `friction` (0..=1e7), m for `backlash_growth` (0..=0.1), cycles for `delay` (1..=100),
-    /// frames per cycle for `babble` (1..=32); the other kinds take none.
+    /// frames per cycle for `babble` (1..=32), the share of the supply's voltage lost for
+    /// `supply_sag` (0..=1), the factor on the resistances to the ambient for `cooling_loss`
+    /// (1..=1e3); the other kinds take none.
     #[serde(default)]
     #[garde(range(min = -1e7, max = 1e7))]
     pub value: f64,
@@ -144,6 +161,9 @@ pub const MAX_SENSOR_FAULT_M: f64 = 1.0;
 pub const MAX_FRICTION_FAULT_N: f64 = 1e7;
 /// The largest backlash growth, m: 100 mm, beyond a screw's whole lead many times over.
 pub const MAX_BACKLASH_GROWTH_M: f64 = 0.1;
+/// The largest factor a cooling loss puts on the resistances to the ambient (a thousandfold:
+/// the cooling all but gone).
+pub const MAX_COOLING_LOSS_FACTOR: f64 = 1e3;
 /// The largest delay, cycles, and babble, frames per cycle.
 pub const MAX_DELAY_CYCLES: f64 = 100.0;
 /// Frames per cycle a babbling simulator adds at most.
@@ -269,6 +289,12 @@ pub struct ActuatorModels {
     pub compliant_screw: bool,
     /// The motor has phase windings (levels 2–3): they can be shorted or open a phase.
     pub windings: bool,
+    /// A DC link is modelled (`[actuator.dc_bus]`): its supply can sag.
+    pub dc_bus: bool,
+    /// The DC link has a brake chopper to fail open.
+    pub chopper: bool,
+    /// A thermal network is modelled: its cooling can be lost.
+    pub thermal: bool,
 }
 
 impl ActuatorModels {
@@ -277,6 +303,9 @@ impl ActuatorModels {
         ActuatorModels {
             compliant_screw: params.transmission.compliant_screw().is_some(),
             windings: params.motor.has_windings(),
+            dc_bus: params.dc_bus.is_some(),
+            chopper: params.dc_bus.is_some_and(|b| b.chopper.is_some()),
+            thermal: params.thermal.is_some(),
         }
     }
 }
@@ -346,6 +375,8 @@ impl FaultSet {
                 FaultKind::SensorBias => Some((-max_sensor, max_sensor)),
                 FaultKind::Friction => Some((0.0, MAX_FRICTION_FAULT_N)),
                 FaultKind::BacklashGrowth => Some((0.0, MAX_BACKLASH_GROWTH_M)),
+                FaultKind::SupplySag => Some((0.0, 1.0)),
+                FaultKind::CoolingLoss => Some((1.0, MAX_COOLING_LOSS_FACTOR)),
                 FaultKind::Delay => Some((1.0, MAX_DELAY_CYCLES)),
                 FaultKind::Babble => Some((1.0, MAX_BABBLE_FRAMES)),
                 _ => None,
@@ -513,6 +544,9 @@ impl FaultSet {
                 FaultKind::BacklashGrowth => l.extra_backlash_m += f.value,
                 FaultKind::WindingShort => l.winding_short = true,
                 FaultKind::OpenPhase => l.open_phase = f.phase,
+                FaultKind::SupplySag => l.supply_sag = l.supply_sag.max(f.value),
+                FaultKind::ChopperOpen => l.chopper_open = true,
+                FaultKind::CoolingLoss => l.cooling_loss = Some(l.cooling_loss.unwrap_or(1.0) * f.value),
                 _ => {}
             }
         }
@@ -645,6 +679,15 @@ impl FaultSet {
                     "open_phase needs a motor with phase windings (motor.level 2 or 3); motor.level 1 is a torque source"
                         .to_string(),
                 )),
+                FaultKind::SupplySag if !m.dc_bus => {
+                    Some((i, "supply_sag needs a modelled DC link ([actuator.dc_bus])".to_string()))
+                }
+                FaultKind::ChopperOpen if !m.chopper => {
+                    Some((i, "chopper_open needs a brake chopper ([actuator.dc_bus.chopper])".to_string()))
+                }
+                FaultKind::CoolingLoss if !m.thermal => {
+                    Some((i, "cooling_loss needs a thermal network ([actuator.thermal])".to_string()))
+                }
                 _ => None,
             }
         })

@@ -17,6 +17,7 @@ use crate::pde::PdeModel;
 use crate::ports::{
     Coupling, DriveOutput, LoadPort, Motor, MotorLosses, PowerDrive, ShaftState, StrokeState, Transmission,
 };
+use crate::protection::{Protection, TripFlags, Watched};
 use crate::thermal::ThermalNetwork;
 use crate::transmission::TransmissionModel;
 
@@ -66,6 +67,10 @@ pub struct EmaOutputs {
     /// The DC bus over the step (PDE 3–4; with no `[actuator.dc_bus]` the ideal source's
     /// figures; all zero for the torque-fed drives).
     pub dc_bus: DcBusOutput,
+    /// The protection's latched trips (none without `[actuator.protection]`).
+    pub trips: TripFlags,
+    /// The factor the thermal derating puts on the drive's current limit (1 without one).
+    pub derating_factor: f64,
     /// A controller limit was active.
     pub limited: bool,
 }
@@ -93,6 +98,12 @@ pub struct Ema {
     inverter: Option<Inverter>,
     /// The DC bus the inverter runs on (voltage-fed drives).
     bus: Option<DcBusModel>,
+    /// The board's trips and derating.
+    protection: Option<Protection>,
+    /// The thermal node of the inverter's junction, for the protection.
+    junction_node: Option<usize>,
+    /// The drive's configured current limit, A (what the derating scales).
+    current_limit_a: f64,
 }
 
 /// What drives the actuator this step: exactly one source.
@@ -164,6 +175,9 @@ pub struct LineFaults {
     pub supply_sag: f64,
     /// The brake chopper open: its resistor is never switched in (with a chopper).
     pub chopper_open: bool,
+    /// A cooling loss: the thermal network's resistances to the ambient multiplied by this
+    /// factor (with `[actuator.thermal]`).
+    pub cooling_loss: Option<f64>,
 }
 
 impl Ema {
@@ -181,6 +195,13 @@ impl Ema {
         let moved_mass = load_mass_at_stroke_kg + transmission.load_side_mass_kg();
         let inertia_at_motor = motor.rotor_inertia_kg_m2() + moved_mass / (ratio * ratio);
         let gains = CascadeGains::design(&params.controller, inertia_at_motor);
+        let thermal = params.thermal.as_ref().map(ThermalNetwork::new);
+        let junction_node = params
+            .protection
+            .as_ref()
+            .and_then(|p| p.junction_node.as_deref())
+            .zip(params.thermal.as_ref())
+            .and_then(|(name, t)| ThermalNetwork::node_index(t, name));
         Ok(Ema {
             controller: StrokeController::new(gains, ratio, &params.controller),
             pde,
@@ -188,11 +209,11 @@ impl Ema {
             transmission,
             shaft: ShaftState::default(),
             coupling: Coupling::default(),
-            out: EmaOutputs::default(),
+            out: EmaOutputs { derating_factor: 1.0, ..EmaOutputs::default() },
             torque_enabled: true,
             faults: LineFaults::default(),
             load_mass_kg: load_mass_at_stroke_kg,
-            thermal: params.thermal.as_ref().map(ThermalNetwork::new),
+            thermal,
             inverter: params
                 .inverter
                 .as_ref()
@@ -202,6 +223,9 @@ impl Ema {
                 Some(bus) => DcBusModel::Link(DcLink::new(bus, loops.dc_bus_voltage_v)),
                 None => DcBusModel::Ideal(IdealSource::new(loops.dc_bus_voltage_v)),
             }),
+            protection: params.protection.as_ref().map(Protection::new),
+            junction_node,
+            current_limit_a: params.pde.current_loops().and_then(|l| l.current_limit_a).unwrap_or(f64::INFINITY),
         })
     }
 
@@ -222,6 +246,11 @@ impl Ema {
         if input.torque_enabled != self.torque_enabled {
             if input.torque_enabled {
                 self.controller.reset();
+                // A board's fault reset: the latch clears (a condition still present trips it again).
+                if let Some(p) = &mut self.protection {
+                    p.reset();
+                    self.out.trips = p.trips();
+                }
             }
             self.torque_enabled = input.torque_enabled;
         }
@@ -232,6 +261,11 @@ impl Ema {
             }
             if faults.open_phase != self.faults.open_phase {
                 self.motor.set_open_phase(faults.open_phase);
+            }
+            if faults.cooling_loss != self.faults.cooling_loss {
+                if let Some(net) = &mut self.thermal {
+                    net.set_ambient_resistance_factor(faults.cooling_loss.unwrap_or(1.0));
+                }
             }
             if let Some(link) = self.bus.as_mut().and_then(DcBusModel::link_mut) {
                 link.set_supply_factor(1.0 - faults.supply_sag);
@@ -293,12 +327,21 @@ impl Ema {
                 inv.set_dc_bus_voltage(v);
             }
         }
+        // A latched trip disables the drive as the torque enable does.
+        let enabled = self.torque_enabled && !self.out.trips.any();
+        if let Some(p) = self.protection.as_ref().filter(|p| p.derates()) {
+            let factor = p.derating_factor(&self.watched());
+            self.out.derating_factor = factor;
+            if let Some(loops) = self.pde.current_loops_mut() {
+                loops.set_current_limit_a(self.current_limit_a * factor);
+            }
+        }
         let idle = ControllerOutput { torque_demand_n_m: 0.0, speed_ref_rad_s: 0.0, limited: false };
         if let EmaDemand::Stroke { stroke_m } = input.demand {
             self.out.stroke_cmd_m = stroke_m;
         }
         let control = match input.demand {
-            _ if !self.torque_enabled => idle,
+            _ if !enabled => idle,
             EmaDemand::Stroke { stroke_m } => self.controller.step(
                 ControllerInput {
                     stroke_cmd_m: stroke_m,
@@ -312,7 +355,7 @@ impl Ema {
             }
             EmaDemand::VoltageDq { .. } | EmaDemand::VoltageAbc { .. } => idle,
         };
-        let feed = match (self.torque_enabled, input.demand, pole_pairs) {
+        let feed = match (enabled, input.demand, pole_pairs) {
             _ if self.faults.winding_short && pole_pairs.is_some() => DriveOutput::PhaseVoltages { volts: [0.0; 3] },
             (true, EmaDemand::VoltageDq { volts_dq }, Some(pole_pairs)) => DriveOutput::PhaseVoltages {
                 volts: crate::dq::dq_to_abc_at(volts_dq, (pole_pairs * self.shaft.angle_rad).sin_cos()),
@@ -349,10 +392,32 @@ impl Ema {
             self.out.temperatures_c[net.nodes()..].fill(0.0);
             self.out.winding_temperature_c = net.winding_temperature_c();
         }
+        if let Some(mut p) = self.protection {
+            self.out.trips = p.check(&self.watched());
+            self.protection = Some(p);
+        }
         self.out.limited = control.limited;
         self.out.transmission_loss_w = self.coupling.loss_power_w;
         self.apply_line_faults(load, dt);
         self.coupling.port
+    }
+
+    /// What the protection watches in the latest outputs.
+    fn watched(&self) -> Watched {
+        Watched {
+            current_a: self.out.motor_current_a,
+            bus_v: self.bus.as_ref().map(|_| self.out.dc_bus.voltage_v),
+            winding_c: self.thermal.as_ref().map(|_| self.out.winding_temperature_c),
+            junction_c: self.junction_node.map(|i| self.out.temperatures_c[i]),
+        }
+    }
+
+    /// Clear the protection's latch (a fault reset outside the torque enable's edge).
+    pub fn reset_protection(&mut self) {
+        if let Some(p) = &mut self.protection {
+            p.reset();
+            self.out.trips = p.trips();
+        }
     }
 
     /// Add the injected faults' forces to the port the load sees.
@@ -467,6 +532,7 @@ pub(crate) mod tests {
             thermal: None,
             inverter: None,
             dc_bus: None,
+            protection: None,
         }
     }
 
@@ -1346,5 +1412,283 @@ mod dc_bus_tests {
             residual.abs() < 0.005 * source.abs().max(dissipated),
             "source {source} J, stored {stored} J, dissipated {dissipated} J, residual {residual} J"
         );
+    }
+}
+
+#[cfg(test)]
+mod protection_tests {
+    use super::*;
+    use crate::params::{DcBusParams, DeratingParams, HeatSource, ProtectionParams, ThermalNodeParams, ThermalParams};
+
+    fn step(ema: &mut Ema, load: &mut StrokeState, mass: f64, input: &EmaInput, dt: f64) {
+        let port = ema.drive(input, *load, dt);
+        let accel = port.force_n / (mass + port.rigid_mass_kg);
+        load.stroke_rate_m_s += accel * dt;
+        load.stroke_m += load.stroke_rate_m_s * dt;
+        ema.complete(accel, *load, dt);
+    }
+
+    fn torque(t: f64) -> EmaInput {
+        EmaInput { demand: EmaDemand::MotorTorque { torque_n_m: t }, ..EmaInput::stroke(0.0) }
+    }
+
+    /// A demand of 3 N·m asks 8.3 A (K_t = 1.5·4·0.06 N·m/A) of a drive whose board trips at
+    /// 5 A: it trips as the current passes 5 A, and the disabled drive brings the current to
+    /// zero while the demand stays; the trip holds until the torque enable's rising edge resets
+    /// it, and the same demand trips it again.
+    #[test]
+    fn an_over_current_trips_and_latches_until_reset() {
+        let mut p = super::tests::electric_for(1);
+        p.protection = Some(ProtectionParams { over_current_a: Some(5.0), ..ProtectionParams::default() });
+        let mut ema = Ema::new(&p, 1e9).unwrap();
+        let mut load = StrokeState::default();
+        let dt = 1e-5;
+        let mut tripped_at = None;
+        for k in 0..5_000 {
+            step(&mut ema, &mut load, 1e9, &torque(3.0), dt);
+            let out = ema.outputs();
+            match tripped_at {
+                None if out.trips.over_current => {
+                    assert!(out.motor_current_a > 5.0 && out.motor_current_a < 5.5, "{}", out.motor_current_a);
+                    tripped_at = Some(k);
+                }
+                None => assert!(out.motor_current_a <= 5.0, "no trip at {} A", out.motor_current_a),
+                Some(_) => assert!(out.trips.over_current && !out.trips.under_voltage, "the latch let go"),
+            }
+        }
+        assert!(tripped_at.is_some(), "never tripped");
+        let out = ema.outputs();
+        assert!(out.motor_current_a < 0.05 && out.motor_torque_n_m.abs() < 0.02, "still driving: {out:?}");
+        // A fault reset: the enable off for a step, then on.
+        step(&mut ema, &mut load, 1e9, &EmaInput { torque_enabled: false, ..torque(3.0) }, dt);
+        assert!(ema.outputs().trips.over_current, "reset by the falling edge");
+        step(&mut ema, &mut load, 1e9, &torque(3.0), dt);
+        assert!(!ema.outputs().trips.any(), "not reset by the rising edge");
+        let tripped_again = (0..5_000).any(|_| {
+            step(&mut ema, &mut load, 1e9, &torque(3.0), dt);
+            ema.outputs().trips.over_current
+        });
+        assert!(tripped_again);
+    }
+
+    /// A brown-out (the supply's voltage halved, so it blocks) leaves the stalled motor's
+    /// 3 N·m to the DC link's 0.1 mF: at the constant power P it draws, the link falls as
+    /// `½C(V0² − V²) = P·t` and the board trips as it passes 200 V, at `t = C(270² − 200²)/(2P)`;
+    /// the disabled drive then draws nothing and the link holds. The supply healthy again and
+    /// the board reset, it runs.
+    #[test]
+    fn a_brown_out_trips_the_under_voltage() {
+        let mut p = super::tests::electric_for(1);
+        p.dc_bus = Some(DcBusParams {
+            supply_resistance_ohm: 0.1,
+            supply_current_limit_a: None,
+            capacitance_f: 1e-4,
+            chopper: None,
+        });
+        p.protection = Some(ProtectionParams { under_voltage_v: Some(200.0), ..ProtectionParams::default() });
+        let mut ema = Ema::new(&p, 1e9).unwrap();
+        let mut load = StrokeState::default();
+        let dt = 1e-5;
+        for _ in 0..2_000 {
+            step(&mut ema, &mut load, 1e9, &torque(3.0), dt);
+        }
+        let power = ema.outputs().dc_bus.inverter_power_w;
+        let v0 = ema.outputs().dc_bus.voltage_v;
+        let sagged = EmaInput { line_faults: LineFaults { supply_sag: 0.5, ..LineFaults::default() }, ..torque(3.0) };
+        let mut t = 0.0;
+        while !ema.outputs().trips.under_voltage {
+            step(&mut ema, &mut load, 1e9, &sagged, dt);
+            t += dt;
+            assert!(t < 1.0, "never tripped: {:?}", ema.outputs());
+        }
+        let expected = 1e-4 * (v0 * v0 - 200.0 * 200.0) / (2.0 * power);
+        assert!((t - expected).abs() < 0.01 * expected, "tripped after {t} s vs {expected} s at {power} W");
+        for _ in 0..5_000 {
+            step(&mut ema, &mut load, 1e9, &sagged, dt);
+        }
+        let out = ema.outputs();
+        assert!(out.trips.under_voltage && out.motor_current_a < 0.05 && out.dc_bus.voltage_v > 190.0, "{out:?}");
+        step(&mut ema, &mut load, 1e9, &EmaInput { torque_enabled: false, ..torque(3.0) }, dt);
+        for _ in 0..2_000 {
+            step(&mut ema, &mut load, 1e9, &torque(3.0), dt);
+        }
+        let out = ema.outputs();
+        assert!(!out.trips.any() && out.dc_bus.voltage_v > 269.0 && out.motor_current_a > 8.0, "{out:?}");
+    }
+
+    /// The braking of the hifi doublet regenerates the link to 275 V, where the chopper holds
+    /// it: a 276 V over-voltage trip stays quiet; with the chopper open the link climbs past it
+    /// and the board trips.
+    #[test]
+    fn an_open_chopper_lets_regeneration_trip_the_over_voltage() {
+        for open in [false, true] {
+            let mut p = super::dc_bus_tests::hifi();
+            p.protection = Some(ProtectionParams { over_voltage_v: Some(276.0), ..ProtectionParams::default() });
+            let mut ema = Ema::new(&p, 150.0).unwrap();
+            let mut load = StrokeState::default();
+            let faults = LineFaults { chopper_open: open, ..LineFaults::default() };
+            let mut tripped = false;
+            for i in 0..300_000 {
+                let cmd = if i < 200_000 { 0.005 } else { -0.003 };
+                step(&mut ema, &mut load, 150.0, &EmaInput { line_faults: faults, ..EmaInput::stroke(cmd) }, 1e-6);
+                let out = ema.outputs();
+                assert!(!open || !out.dc_bus.chopper_on);
+                tripped |= out.trips.over_voltage;
+            }
+            assert_eq!(tripped, open, "chopper open {open}");
+        }
+    }
+
+    /// A stalled motor asked for more than its 10 A limit heats its winding (one node,
+    /// R_th = 2 K/W, τ = 0.1 s, ambient 40 °C, α = 0) while the derating (60 → 120 °C) takes
+    /// the limit down: the steady state is where `θ = R_th·1.5·R·(I_max·k)²` with
+    /// `k = (120 − T)/60`, `T = 40 + θ`: `θ² − 220·θ + 6400 = 0`, θ = 34.5 K, below the 85 °C
+    /// trip. A cooling loss (×3 on the resistance to the ambient) moves the root to
+    /// `θ² − 180·θ + 6400 = 0`, θ = 48.8 K, past the trip: the board trips and the current goes.
+    #[test]
+    fn the_derating_holds_the_winding_until_a_cooling_loss_trips_it() {
+        let mut p = super::tests::electric_for(1);
+        p.pde = crate::params::RawPdeParams {
+            level: 3,
+            current_loop_bandwidth_rad_s: Some(2000.0),
+            dc_bus_voltage_v: Some(270.0),
+            current_limit_a: Some(10.0),
+            ..crate::params::RawPdeParams::default()
+        }
+        .typed();
+        p.thermal = Some(ThermalParams {
+            ambient_temperature_c: 40.0,
+            resistance_temperature_coefficient_per_k: 0.0,
+            resistance_reference_temperature_c: 20.0,
+            winding_node: "winding".into(),
+            node: vec![ThermalNodeParams {
+                name: "winding".into(),
+                capacitance_j_per_k: 0.05,
+                resistance_k_per_w: 2.0,
+                to: None,
+                heated_by: vec![HeatSource::Copper],
+            }],
+        });
+        p.protection = Some(ProtectionParams {
+            winding_over_temperature_c: Some(85.0),
+            derating: Some(DeratingParams { start_temperature_c: 60.0, end_temperature_c: 120.0 }),
+            ..ProtectionParams::default()
+        });
+        let mut ema = Ema::new(&p, 1e9).unwrap();
+        let mut load = StrokeState::default();
+        let dt = 1e-5;
+        for _ in 0..150_000 {
+            step(&mut ema, &mut load, 1e9, &torque(10.0), dt);
+        }
+        let out = ema.outputs();
+        let theta = 0.5 * (220.0 - (220.0f64 * 220.0 - 4.0 * 6400.0).sqrt());
+        assert!(!out.trips.any(), "{out:?}");
+        assert!(
+            (out.winding_temperature_c - 40.0 - theta).abs() < 1e-3 * theta,
+            "{} °C vs {}",
+            out.winding_temperature_c,
+            40.0 + theta
+        );
+        let k = (80.0 - theta) / 60.0;
+        assert!((out.derating_factor - k).abs() < 1e-3, "factor {} vs {k}", out.derating_factor);
+        assert!(
+            (out.motor_current_a - 10.0 * k).abs() < 1e-2 * k * 10.0,
+            "{} A vs {} A",
+            out.motor_current_a,
+            10.0 * k
+        );
+        let hot =
+            EmaInput { line_faults: LineFaults { cooling_loss: Some(3.0), ..LineFaults::default() }, ..torque(10.0) };
+        let tripped_at = (0..150_000).find(|_| {
+            step(&mut ema, &mut load, 1e9, &hot, dt);
+            ema.outputs().trips.over_temperature
+        });
+        let tripped_at = tripped_at.expect("the cooling loss never tripped the winding");
+        assert!(ema.outputs().winding_temperature_c > 85.0);
+        for _ in 0..2_000 {
+            step(&mut ema, &mut load, 1e9, &hot, dt);
+        }
+        assert!(
+            ema.outputs().motor_current_a < 0.05,
+            "{} A after the trip at step {tripped_at}",
+            ema.outputs().motor_current_a
+        );
+    }
+
+    /// What the protection and the bus need is checked with the field that lacks it.
+    #[test]
+    fn records_that_lack_what_they_watch_are_refused() {
+        let bus = DcBusParams {
+            supply_resistance_ohm: 0.1,
+            supply_current_limit_a: None,
+            capacitance_f: 1e-3,
+            chopper: None,
+        };
+        type Edit = fn(&mut EmaParams);
+        let cases: [(Edit, &str); 6] = [
+            (
+                |p| {
+                    p.protection =
+                        Some(ProtectionParams { winding_over_temperature_c: Some(100.0), ..Default::default() })
+                },
+                "protection.winding_over_temperature_c: needs a thermal network",
+            ),
+            (
+                |p| {
+                    p.protection = Some(ProtectionParams {
+                        derating: Some(DeratingParams { start_temperature_c: 60.0, end_temperature_c: 90.0 }),
+                        ..Default::default()
+                    })
+                },
+                "protection.derating",
+            ),
+            (
+                |p| {
+                    p.protection = Some(ProtectionParams {
+                        under_voltage_v: Some(300.0),
+                        over_voltage_v: Some(290.0),
+                        ..Default::default()
+                    })
+                },
+                "protection.under_voltage_v",
+            ),
+            (
+                |p| {
+                    p.pde = crate::params::RawPdeParams {
+                        level: 2,
+                        current_loop_natural_frequency_rad_s: Some(4000.0),
+                        current_loop_damping_ratio: Some(0.7),
+                        ..crate::params::RawPdeParams::default()
+                    }
+                    .typed()
+                },
+                "dc_bus: needs a voltage-fed drive",
+            ),
+            (
+                |p| {
+                    p.dc_bus = None;
+                    p.protection = Some(ProtectionParams { over_voltage_v: Some(300.0), ..Default::default() });
+                    p.pde = crate::params::RawPdeParams {
+                        level: 2,
+                        current_loop_natural_frequency_rad_s: Some(4000.0),
+                        current_loop_damping_ratio: Some(0.7),
+                        ..crate::params::RawPdeParams::default()
+                    }
+                    .typed();
+                },
+                "protection.over_voltage_v",
+            ),
+            (|p| p.dc_bus.as_mut().unwrap().capacitance_f = f64::NAN, "dc_bus.capacitance_f"),
+        ];
+        for (edit, expected) in cases {
+            let mut p = super::tests::electric_for(1);
+            p.dc_bus = Some(bus);
+            edit(&mut p);
+            let msg = p.validate().unwrap_err().to_string();
+            assert!(msg.starts_with(expected), "{expected}: {msg}");
+        }
+        let mut ok = super::tests::electric_for(1);
+        ok.dc_bus = Some(bus);
+        assert!(ok.validate().is_ok());
     }
 }

@@ -23,23 +23,26 @@ pub mod motor;
 pub mod params;
 pub mod pde;
 pub mod ports;
+pub mod protection;
 pub mod pwm;
 pub mod sensor;
 pub mod thermal;
 pub mod transmission;
 
 pub use controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
+pub use dc_bus::DcBusOutput;
 pub use ema::{Ema, EmaDemand, EmaInput, EmaOutputs, LineFaults};
 pub use motor::{MotorModel, Phase, PmsmDq};
 pub use params::{
-    ranges, Backlash, ChopperParams, Compliance, CompliantScrewParams, ControllerParams, DcBusParams, DryFriction,
-    EmaParams, FieldOrientedDriveParams, InverterParams, MotorLossParams, MotorParams, ParamError, PdeParams,
-    PmsmParams, PwmDriveParams, ScrewEfficiency, SecondOrderDriveParams, ThermalNodeParams, ThermalParams,
-    TorqueSourceParams, TransmissionParams, ViscousFriction,
+    ranges, Backlash, ChopperParams, Compliance, CompliantScrewParams, ControllerParams, DcBusParams, DeratingParams,
+    DryFriction, EmaParams, FieldOrientedDriveParams, InverterParams, MotorLossParams, MotorParams, ParamError,
+    PdeParams, PmsmParams, ProtectionParams, PwmDriveParams, ScrewEfficiency, SecondOrderDriveParams,
+    ThermalNodeParams, ThermalParams, TorqueSourceParams, TransmissionParams, ViscousFriction,
 };
 pub use pde::PdeModel;
 pub use ports::{
     Coupling, DriveOutput, LoadPort, Motor, MotorFeedback, MotorLosses, MotorOutput, PowerDrive, ShaftState,
     StrokeState, Transmission,
 };
+pub use protection::TripFlags;
 pub use transmission::TransmissionModel;

@@ -47,6 +47,8 @@ pub struct ThermalNetwork {
     /// Resistance of each node to its parent (or the ambient), K/W, and the parent.
     resistance: Vector,
     parent: [Option<usize>; MAX_THERMAL_NODES],
+    /// The factor on the resistances to the ambient (a cooling-loss fault), 1 when healthy.
+    ambient_factor: f64,
     /// `G⁻¹`, K/W: the steady rise of a loss vector.
     steady: Mat,
     /// `A = −C⁻¹·G`, 1/s.
@@ -68,32 +70,13 @@ impl ThermalNetwork {
         let mut capacitance = [1.0; MAX_THERMAL_NODES];
         let mut resistance = [1.0; MAX_THERMAL_NODES];
         let mut parent = [None; MAX_THERMAL_NODES];
-        let mut g = [[0.0; MAX_THERMAL_NODES]; MAX_THERMAL_NODES];
         for (i, node) in p.node.iter().take(n).enumerate() {
             capacitance[i] = node.capacitance_j_per_k;
             resistance[i] = node.resistance_k_per_w;
-            let c = 1.0 / node.resistance_k_per_w;
-            g[i][i] += c;
             parent[i] = node.to.as_deref().and_then(index);
-            if let Some(j) = parent[i] {
-                g[j][j] += c;
-                g[i][j] -= c;
-                g[j][i] -= c;
-            }
-        }
-        // Unused nodes: identity rows, no coupling (they stay at zero rise).
-        for (i, row) in g.iter_mut().enumerate().skip(n) {
-            row[i] = 1.0;
-        }
-        let steady = inverse(&g, n);
-        let mut system = [[0.0; MAX_THERMAL_NODES]; MAX_THERMAL_NODES];
-        for i in 0..n {
-            for j in 0..n {
-                system[i][j] = -g[i][j] / capacitance[i];
-            }
         }
         let heats = HeatSource::ALL.map(|s| p.node.iter().take(n).position(|x| x.heated_by.contains(&s)));
-        ThermalNetwork {
+        let mut net = ThermalNetwork {
             nodes: n,
             ambient_c: p.ambient_temperature_c,
             alpha_per_k: p.resistance_temperature_coefficient_per_k,
@@ -103,13 +86,67 @@ impl ThermalNetwork {
             capacitance,
             resistance,
             parent,
-            steady,
-            system,
+            ambient_factor: 1.0,
+            steady: identity(),
+            system: identity(),
             transition: identity(),
             transition_dt: 0.0,
             rise_k: [0.0; MAX_THERMAL_NODES],
             power_w: [0.0; MAX_THERMAL_NODES],
+        };
+        net.form_matrices();
+        net
+    }
+
+    /// `G⁻¹` and `A = −C⁻¹·G` from the resistances (those to the ambient times
+    /// `ambient_factor`); the next step forms its transition anew.
+    fn form_matrices(&mut self) {
+        let n = self.nodes;
+        let mut g = [[0.0; MAX_THERMAL_NODES]; MAX_THERMAL_NODES];
+        for i in 0..n {
+            let c = 1.0 / self.resistance_to_parent(i);
+            g[i][i] += c;
+            if let Some(j) = self.parent[i] {
+                g[j][j] += c;
+                g[i][j] -= c;
+                g[j][i] -= c;
+            }
         }
+        // Unused nodes: identity rows, no coupling (they stay at zero rise).
+        for (i, row) in g.iter_mut().enumerate().skip(n) {
+            row[i] = 1.0;
+        }
+        self.steady = inverse(&g, n);
+        let mut system = [[0.0; MAX_THERMAL_NODES]; MAX_THERMAL_NODES];
+        for i in 0..n {
+            for j in 0..n {
+                system[i][j] = -g[i][j] / self.capacitance[i];
+            }
+        }
+        self.system = system;
+        self.transition_dt = 0.0;
+    }
+
+    /// Node `i`'s resistance to its parent, or to the ambient times the cooling's factor, K/W.
+    fn resistance_to_parent(&self, i: usize) -> f64 {
+        match self.parent[i] {
+            Some(_) => self.resistance[i],
+            None => self.resistance[i] * self.ambient_factor,
+        }
+    }
+
+    /// The resistances to the ambient multiplied by `factor` from now on (1: as configured;
+    /// above: a cooling loss). A change forms the matrices anew (no allocation).
+    pub fn set_ambient_resistance_factor(&mut self, factor: f64) {
+        if factor != self.ambient_factor && factor.is_finite() && factor > 0.0 {
+            self.ambient_factor = factor;
+            self.form_matrices();
+        }
+    }
+
+    /// The node of that name's index, if the network has it.
+    pub fn node_index(p: &ThermalParams, name: &str) -> Option<usize> {
+        p.node.iter().take(MAX_THERMAL_NODES).position(|x| x.name == name)
     }
 
     /// One step of `dt` with the motor's and the inverter's losses held over it.
@@ -169,7 +206,10 @@ impl ThermalNetwork {
     /// Heat flowing to the ambient now, W (through the resistances of the nodes with no
     /// parent).
     pub fn to_ambient_w(&self) -> f64 {
-        (0..self.nodes).filter(|&i| self.parent[i].is_none()).map(|i| self.rise_k[i] / self.resistance[i]).sum()
+        (0..self.nodes)
+            .filter(|&i| self.parent[i].is_none())
+            .map(|i| self.rise_k[i] / self.resistance_to_parent(i))
+            .sum()
     }
 
     /// The losses the last step put into the nodes, W.
@@ -293,6 +333,33 @@ mod tests {
     }
 
     /// One node: `θ(t) = P·R·(1 − e^{−t/(R·C)})`, exactly at any step (the losses constant).
+    /// A cooling loss multiplies the resistance to the ambient by 3: a two-node ladder
+    /// (winding → housing → ambient) then settles at `T_amb + P·(R_w + 3·R_h)` for the winding
+    /// and `T_amb + P·3·R_h` for the housing; healthy again, it returns to `T_amb + P·R_h`.
+    #[test]
+    fn a_cooling_loss_multiplies_the_resistance_to_the_ambient() {
+        let p_net = params(vec![
+            node("winding", 1.0, 0.2, Some("housing"), &[HeatSource::Copper]),
+            node("housing", 50.0, 0.5, None, &[]),
+        ]);
+        let mut net = ThermalNetwork::new(&p_net);
+        net.set_ambient_resistance_factor(3.0);
+        let p = 40.0;
+        for _ in 0..20_000 {
+            net.step(&copper(p), 0.0, 0.1); // 2000 s: 27 time constants of 75 s
+        }
+        let t = net.temperatures_c();
+        assert!((t[0] - (20.0 + p * (0.2 + 1.5))).abs() < 1e-6, "winding {} °C", t[0]);
+        assert!((t[1] - (20.0 + p * 1.5)).abs() < 1e-6, "housing {} °C", t[1]);
+        assert!((net.to_ambient_w() - p).abs() < 1e-6, "{} W to the ambient", net.to_ambient_w());
+        // Healthy again: back towards the configured steady state.
+        net.set_ambient_resistance_factor(1.0);
+        for _ in 0..20_000 {
+            net.step(&copper(p), 0.0, 0.1);
+        }
+        assert!((net.temperatures_c()[1] - (20.0 + p * 0.5)).abs() < 1e-6);
+    }
+
     #[test]
     fn one_node_rises_as_its_closed_form() {
         let (c, r, p) = (40.0, 0.5, 100.0);

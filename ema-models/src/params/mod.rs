@@ -30,6 +30,7 @@ mod dc_bus;
 mod inverter;
 mod motor;
 mod pde;
+mod protection;
 mod thermal;
 mod transmission;
 
@@ -48,6 +49,7 @@ pub use pde::{
     FieldOrientedDriveParams, PdeParams, PwmDriveParams, SecondOrderDriveParams, MAX_CARRIER_HZ,
     MAX_CURRENT_LOOP_OMEGA_T, MAX_DEAD_TIME_SHARE, MIN_CARRIER_HZ,
 };
+pub use protection::{DeratingParams, ProtectionParams};
 pub use thermal::{HeatSource, ThermalNodeParams, ThermalParams};
 #[cfg(test)]
 pub(crate) use transmission::RawTransmissionParams;
@@ -117,6 +119,8 @@ pub struct EmaParams {
     /// The actuator's DC link: supply resistance and current limit, capacitor, brake chopper
     /// (PDE 3–4; absent: an ideal source at `pde.dc_bus_voltage_v`).
     pub dc_bus: Option<DcBusParams>,
+    /// The board's trips and thermal derating (absent: none).
+    pub protection: Option<ProtectionParams>,
 }
 
 impl EmaParams {
@@ -152,6 +156,9 @@ impl EmaParams {
             };
             bus.validate(loops.dc_bus_voltage_v).map_err(|e| e.within("dc_bus"))?;
         }
+        if let Some(prot) = &self.protection {
+            self.validate_protection(prot).map_err(|e| e.within("protection"))?;
+        }
         // Paper 5.3: PDE levels 1-2 drive only motor level 1, levels 3-4 only motor levels 2-3.
         let pde_torque_output = self.pde.level() <= 2;
         let motor_torque_input = self.motor.level() == 1;
@@ -164,6 +171,43 @@ impl EmaParams {
                     self.motor.level()
                 ),
             ));
+        }
+        Ok(())
+    }
+}
+
+impl EmaParams {
+    /// The protection's own checks, and what it watches present: a DC bus for the voltage
+    /// trips, windings for the over-current, a thermal network (with the junction node) for
+    /// the temperatures, a current limit to derate.
+    fn validate_protection(&self, prot: &ProtectionParams) -> Result<(), ParamError> {
+        prot.validate()?;
+        let loops = self.pde.current_loops();
+        if loops.is_none() && (prot.over_voltage_v.is_some() || prot.under_voltage_v.is_some()) {
+            return Err(ParamError::new("over_voltage_v", "the voltage trips need a voltage-fed drive (PDE 3 or 4)"));
+        }
+        if prot.over_current_a.is_some() && self.motor.level() == 1 {
+            return Err(ParamError::new("over_current_a", "needs a motor with windings (level 2 or 3)"));
+        }
+        if prot.watches_temperature() {
+            let Some(thermal) = &self.thermal else {
+                let field = if prot.winding_over_temperature_c.is_some() {
+                    "winding_over_temperature_c"
+                } else if prot.junction_node.is_some() {
+                    "junction_node"
+                } else {
+                    "derating"
+                };
+                return Err(ParamError::new(field, "needs a thermal network ([actuator.thermal])"));
+            };
+            if let Some(name) = &prot.junction_node {
+                if !thermal.node.iter().any(|n| &n.name == name) {
+                    return Err(ParamError::new("junction_node", format!("no thermal node is named `{name}`")));
+                }
+            }
+        }
+        if prot.derating.is_some() && loops.and_then(|l| l.current_limit_a).is_none() {
+            return Err(ParamError::new("derating", "needs the drive's pde.current_limit_a (PDE 3 or 4) to derate"));
         }
         Ok(())
     }
@@ -312,6 +356,7 @@ mod tests {
             thermal: None,
             inverter: None,
             dc_bus: None,
+            protection: None,
         };
         let msg = ema.validate().unwrap_err().to_string();
         assert!(msg.contains("PDE level 4 cannot drive motor level 1"), "{msg}");

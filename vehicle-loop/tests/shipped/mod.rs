@@ -45,6 +45,9 @@ pub struct ActuatorTable {
     /// DC bus.
     #[serde(default)]
     pub dc_bus: Option<ema_models::DcBusParams>,
+    /// Protection.
+    #[serde(default)]
+    pub protection: Option<ema_models::ProtectionParams>,
 }
 
 /// A shipped configuration's physics tables.
@@ -78,6 +81,7 @@ impl Shipped {
                     thermal: a.thermal.clone(),
                     inverter: a.inverter,
                     dc_bus: a.dc_bus,
+                    protection: a.protection.clone(),
                 },
             })
             .collect()
