@@ -13,7 +13,8 @@ use crate::mapping::{MappedProtocol, MappingContext, MappingFile};
 use crate::protocol::{Protocol, ProtocolError, ReferenceProtocol};
 use crate::sensors::{ActuatorSensors, VehicleSensors};
 use crate::signals::{
-    landing_csv_columns, ALTIMETER_CSV_COLUMNS, CSV_COLUMNS, IMU_CSV_COLUMNS, THERMAL_CSV_COLUMNS, VEHICLE_CSV_COLUMNS,
+    landing_csv_columns, ALTIMETER_CSV_COLUMNS, CSV_COLUMNS, IMU_CSV_COLUMNS, POWER_CSV_COLUMNS, THERMAL_CSV_COLUMNS,
+    VEHICLE_CSV_COLUMNS,
 };
 use crate::system::{BenchParts, TvcBench};
 use crate::watchdog::Watchdog;
@@ -104,6 +105,9 @@ pub fn build_bench(config: &BenchConfig, inputs: BuildInputs) -> Result<TvcBench
     // inverter losses.
     let thermal = c.actuator.iter().any(|a| a.thermal.is_some() || a.inverter.is_some());
     let thermal_columns = if thermal { &THERMAL_CSV_COLUMNS[..] } else { &[][..] };
+    // The DC links and protections when one actuator has either.
+    let power = c.actuator.iter().any(|a| a.dc_bus.is_some() || a.protection.is_some());
+    let power_columns = if power { &POWER_CSV_COLUMNS[..] } else { &[][..] };
     // The landing's columns when the vehicle has legs or a ground.
     let landing_columns = match c.vehicle.as_ref() {
         Some(v) if v.legs.is_some() || v.ground.is_some() => landing_csv_columns(
@@ -118,6 +122,7 @@ pub fn build_bench(config: &BenchConfig, inputs: BuildInputs) -> Result<TvcBench
         .chain(imu_columns)
         .chain(altimeter_columns)
         .chain(thermal_columns)
+        .chain(power_columns)
         .map(|s| s.to_string())
         .chain(landing_columns)
         .collect();

@@ -124,7 +124,7 @@ const GLOBAL: [(&str, Kind, Global); 12] = [
 ];
 
 /// Each actuator's signals, named `ema1.<name>` and `ema2.<name>`.
-const PER_EMA: [(&str, Kind, PerEma); 26] = [
+const PER_EMA: [(&str, Kind, PerEma); 33] = [
     ("stroke_cmd_m", Kind::Command, |s, k| s.stroke_cmd_m[k]),
     ("stroke_cmd_mm", Kind::Command, |s, k| s.stroke_cmd_m[k] * 1e3),
     ("stroke_true_m", Kind::True, |s, k| s.ema[k].stroke_m),
@@ -154,6 +154,16 @@ const PER_EMA: [(&str, Kind, PerEma); 26] = [
     ("motor_loss_w", Kind::True, |s, k| s.ema[k].motor_loss_w),
     ("inverter_loss_w", Kind::True, |s, k| s.ema[k].inverter_losses.total_w),
     ("winding_temperature_c", Kind::True, |s, k| s.ema[k].winding_temperature_c),
+    // The DC bus (PDE 3–4: the modelled link with `[actuator.dc_bus]`, else the ideal source;
+    // 0 for the torque-fed drives) and the board's protection (`[actuator.protection]`).
+    ("dc_bus_voltage_v", Kind::True, |s, k| s.ema[k].dc_bus.voltage_v),
+    ("dc_current_a", Kind::True, |s, k| s.ema[k].dc_bus.dc_current_a),
+    ("supply_current_a", Kind::True, |s, k| s.ema[k].dc_bus.supply_current_a),
+    ("chopper_power_w", Kind::True, |s, k| s.ema[k].dc_bus.chopper_power_w),
+    // Bits: over-current 1, over-voltage 2, under-voltage 4, over-temperature 8.
+    ("trip_flags", Kind::True, |s, k| f64::from(s.ema[k].trips.bits())),
+    ("tripped", Kind::True, |s, k| f64::from(u8::from(s.ema[k].trips.any()))),
+    ("derating_factor", Kind::True, |s, k| s.ema[k].derating_factor),
 ];
 
 /// The vehicle's signals (with `[vehicle]` only; 0 without one): body axes B, world W.
@@ -353,6 +363,23 @@ pub const THERMAL_CSV_COLUMNS: [&str; 6] = [
     "ema2.winding_temperature_c",
 ];
 
+/// The columns `signals.csv` adds when an actuator has a DC link or a protection: each
+/// actuator's bus voltage, DC and supply currents, chopper power, trips and derating factor.
+pub const POWER_CSV_COLUMNS: [&str; 12] = [
+    "ema1.dc_bus_voltage_v",
+    "ema1.dc_current_a",
+    "ema1.supply_current_a",
+    "ema1.chopper_power_w",
+    "ema1.trip_flags",
+    "ema1.derating_factor",
+    "ema2.dc_bus_voltage_v",
+    "ema2.dc_current_a",
+    "ema2.supply_current_a",
+    "ema2.chopper_power_w",
+    "ema2.trip_flags",
+    "ema2.derating_factor",
+];
+
 /// The columns `signals.csv` adds when the vehicle has legs or a ground (the landing): per leg
 /// the vehicle has, then the landing state, per RCS thruster, and the vehicle command.
 pub fn landing_csv_columns(legs: usize, thrusters: usize) -> Vec<String> {
@@ -525,6 +552,7 @@ mod tests {
             .chain(&IMU_CSV_COLUMNS)
             .chain(&ALTIMETER_CSV_COLUMNS)
             .chain(&THERMAL_CSV_COLUMNS)
+            .chain(&POWER_CSV_COLUMNS)
         {
             assert!(SignalRef::find(name).is_some(), "{name}");
         }
@@ -550,6 +578,16 @@ mod tests {
         assert_eq!(read_heated("ema1.inverter_loss_w"), 12.25);
         assert_eq!(read_heated("ema2.motor_loss_w"), 3.5);
         assert_eq!(read_heated("ema2.winding_temperature_c"), 0.0);
+        heated.ema[1].dc_bus.voltage_v = 262.5;
+        heated.ema[1].dc_bus.chopper_power_w = 40.0;
+        heated.ema[1].trips = ema_models::TripFlags { under_voltage: true, ..Default::default() };
+        heated.ema[0].derating_factor = 0.75;
+        let read_heated = |name: &str| SignalRef::find(name).unwrap().value(&heated);
+        assert_eq!(read_heated("ema2.dc_bus_voltage_v"), 262.5);
+        assert_eq!(read_heated("ema2.chopper_power_w"), 40.0);
+        assert_eq!((read_heated("ema2.trip_flags"), read_heated("ema2.tripped")), (4.0, 1.0));
+        assert_eq!((read_heated("ema1.trip_flags"), read_heated("ema1.tripped")), (0.0, 0.0));
+        assert_eq!(read_heated("ema1.derating_factor"), 0.75);
         assert!(SignalRef::find("vehicle.thrust_n").unwrap().needs_vehicle());
         assert!(SignalRef::find("ema3.stroke_true_m").is_none());
         // The GNC sensors' readings, and their validity as 0 or 1.
