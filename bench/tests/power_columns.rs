@@ -91,7 +91,8 @@ fn power_faults_need_their_models() {
         let names: Vec<String> = plain.actuator.iter().map(|a| a.name.clone()).collect();
         let models: Vec<_> =
             plain.actuator.iter().map(|a| bench::faults::ActuatorModels::of(&a.ema_params())).collect();
-        let (i, why) = bench::faults::FaultSet::check_models(&[fault.clone()], &names, &models).expect("refused");
+        let (i, why) =
+            bench::faults::FaultSet::check_models(std::slice::from_ref(&fault), &names, &models).expect("refused");
         assert!(i == 0 && why.contains(needs), "{kind:?}: {why}");
         let power = power();
         let models: Vec<_> =
