@@ -100,3 +100,29 @@ fn power_faults_need_their_models() {
         assert_eq!(bench::faults::FaultSet::check_models(&[fault], &names, &models), None);
     }
 }
+
+/// A board at the `ema_controller` cut point reads its trips in EMA*_FEEDBACK's `Trips`:
+/// EMA1's under-voltage threshold set above the 270 V supply trips it at once (bit 4), EMA2's
+/// board reads none.
+#[test]
+fn the_board_feedback_carries_the_trips() {
+    let mut c = power();
+    for a in &mut c.actuator {
+        a.cut_point = bench::config::CutPoint::EmaController;
+    }
+    c.actuator[0].protection.as_mut().unwrap().under_voltage_v = Some(275.0);
+    let mut b = common::build(&c);
+    let db = common::reference_db();
+    let mut tx = TxQueue::with_capacity(64);
+    for k in 0..3 {
+        b.update(k);
+        tx = TxQueue::with_capacity(64);
+        b.write(k, &LoopStatus::default(), &mut tx);
+    }
+    for (name, expected) in [("EMA1_FEEDBACK", 4.0), ("EMA2_FEEDBACK", 0.0)] {
+        let m = db.message(name).unwrap();
+        let frame = tx.frames().iter().find(|f| f.id() == m.id).unwrap_or_else(|| panic!("no {name}"));
+        let trips = m.signals.iter().find(|s| s.name == "Trips").expect("a Trips signal");
+        assert_eq!(trips.decode(frame.data()), expected, "{name}");
+    }
+}

@@ -37,6 +37,8 @@ const BOARD_FEEDBACK_VALUES: [[&str; 3]; 2] = [
     ["ema1.resolver_meas_rad", "ema1.motor_speed_meas_rad_s", "ema1.stroke_meas_mm"],
     ["ema2.resolver_meas_rad", "ema2.motor_speed_meas_rad_s", "ema2.stroke_meas_mm"],
 ];
+/// What EMA*_FEEDBACK's optional Trips carries: the board's latched protection trips.
+const BOARD_TRIPS_VALUES: [&str; 2] = ["ema1.trip_flags", "ema2.trip_flags"];
 const BOARD_PHASES_VALUES: [[&str; 4]; 2] = [
     ["ema1.phase_a_current_meas_a", "ema1.phase_b_current_meas_a", "ema1.phase_c_current_meas_a", "ema1.force_meas_n"],
     ["ema2.phase_a_current_meas_a", "ema2.phase_b_current_meas_a", "ema2.phase_c_current_meas_a", "ema2.force_meas_n"],
@@ -191,6 +193,8 @@ struct BoardFeedback {
     /// ResolverAngle, MotorSpeed, Stroke.
     feedback_signals: [usize; 3],
     feedback_values: [SignalRef; 3],
+    /// Trips, when the DBC has it.
+    trips: Option<(usize, SignalRef)>,
     feedback_e2e: E2eSender,
     phases: usize,
     /// CurrentA, CurrentB, CurrentC, Load.
@@ -330,6 +334,11 @@ impl ReferenceProtocol {
                         signal(fm, names[1], "Stroke")?,
                     ],
                     feedback_values: resolve_all(BOARD_FEEDBACK_VALUES[k]),
+                    trips: fm
+                        .signals
+                        .iter()
+                        .position(|s| s.name == "Trips")
+                        .zip(SignalRef::find(BOARD_TRIPS_VALUES[k])),
                     feedback_e2e: E2eSender::default(),
                     phases: p,
                     phases_signals: [
@@ -470,7 +479,9 @@ impl ReferenceProtocol {
         let Some(fb) = self.feedback[k].as_mut() else { return };
         let m = &self.db.messages[fb.feedback];
         let mut frame = m.new_frame();
-        for (&signal, value) in fb.feedback_signals.iter().zip(&fb.feedback_values) {
+        for (&signal, value) in
+            fb.feedback_signals.iter().zip(&fb.feedback_values).chain(fb.trips.iter().map(|(s, v)| (s, v)))
+        {
             self.tx_clamped += u64::from(m.signals[signal].encode(frame.data_mut(), value.value(snapshot)));
         }
         fb.feedback_e2e.seal(m, &mut frame);
