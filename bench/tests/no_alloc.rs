@@ -243,6 +243,35 @@ at_s = 0.0
     assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
 }
 
+/// The power bench (each board's DC link, protection, inverter losses, thermal network) with a
+/// sagging supply, an open chopper and a cooling loss switching on after the short run's 0.3 s,
+/// allocates nothing per cycle either.
+#[test]
+fn the_cycle_allocates_nothing_with_the_dc_link_and_its_faults() {
+    let extra = r#"
+[[fault]]
+name = "sag"
+kind = "supply_sag"
+target = "EMA1"
+value = 0.3
+at_s = 0.5
+[[fault]]
+name = "chopper"
+kind = "chopper_open"
+target = "EMA2"
+at_s = 1.0
+[[fault]]
+name = "cooling"
+kind = "cooling_loss"
+target = "EMA1"
+value = 5.0
+at_s = 1.5
+"#;
+    let short = allocations_in_run_with("callisto-power.toml", extra, 300);
+    let long = allocations_in_run_with("callisto-power.toml", extra, 3000);
+    assert_eq!(long, short, "{} allocations more in 2700 more cycles", long.saturating_sub(short));
+}
+
 include!("../../can-protocol/tests/data/e2e_p1_vectors.rs");
 use can_protocol::DataIdMode;
 
