@@ -305,6 +305,18 @@ pub struct ActuatorConfig {
     #[serde(default)]
     #[garde(skip)]
     pub inverter: Option<ema_models::InverterParams>,
+    /// The actuator's own DC link (`[actuator.dc_bus]`, with an optional
+    /// `[actuator.dc_bus.chopper]`): supply resistance and current limit, capacitor, brake
+    /// chopper (PDE 3–4). Absent: an ideal source at `pde.dc_bus_voltage_v`.
+    #[serde(default)]
+    #[garde(skip)]
+    pub dc_bus: Option<ema_models::DcBusParams>,
+    /// The board's trips (over-current, over-/under-voltage, over-temperature) and its
+    /// thermal derating of the current limit (`[actuator.protection]`, with an optional
+    /// `[actuator.protection.derating]`). Absent: none.
+    #[serde(default)]
+    #[garde(skip)]
+    pub protection: Option<ema_models::ProtectionParams>,
 }
 
 impl ActuatorConfig {
@@ -332,6 +344,8 @@ impl ActuatorConfig {
             transmission: self.transmission.clone(),
             thermal: self.thermal.clone(),
             inverter: self.inverter,
+            dc_bus: self.dc_bus,
+            protection: self.protection.clone(),
         }
     }
 }

@@ -9,6 +9,7 @@
 //! matter (torque re-enabled, a fault switched) are detected here against the last input.
 
 use crate::controller::{CascadeGains, ControllerInput, ControllerOutput, StrokeController};
+use crate::dc_bus::{DcBus, DcBusModel, DcBusOutput, DcLink, IdealSource};
 use crate::inverter::{Inverter, InverterLosses};
 use crate::motor::{MotorModel, Phase};
 use crate::params::{EmaParams, ParamError};
@@ -16,6 +17,7 @@ use crate::pde::PdeModel;
 use crate::ports::{
     Coupling, DriveOutput, LoadPort, Motor, MotorLosses, MotorOutput, PowerDrive, ShaftState, StrokeState, Transmission,
 };
+use crate::protection::{Protection, TripFlags, Watched};
 use crate::thermal::ThermalNetwork;
 use crate::transmission::TransmissionModel;
 
@@ -62,6 +64,13 @@ pub struct EmaOutputs {
     pub temperatures_c: [f64; crate::thermal::MAX_THERMAL_NODES],
     /// The winding's temperature, °C (0 without a thermal network).
     pub winding_temperature_c: f64,
+    /// The DC bus over the step (PDE 3–4; with no `[actuator.dc_bus]` the ideal source's
+    /// figures; all zero for the torque-fed drives).
+    pub dc_bus: DcBusOutput,
+    /// The protection's latched trips (none without `[actuator.protection]`).
+    pub trips: TripFlags,
+    /// The factor the thermal derating puts on the drive's current limit (1 without one).
+    pub derating_factor: f64,
     /// A controller limit was active.
     pub limited: bool,
 }
@@ -102,6 +111,14 @@ pub struct Ema {
     /// The load's stroke acceleration over the last physics step, m/s² (the split
     /// extrapolates the load's motion with it).
     stroke_accel_m_s2: f64,
+    /// The DC bus the inverter runs on (voltage-fed drives).
+    bus: Option<DcBusModel>,
+    /// The board's trips and derating.
+    protection: Option<Protection>,
+    /// The thermal node of the inverter's junction, for the protection.
+    junction_node: Option<usize>,
+    /// The drive's configured current limit, A (what the derating scales).
+    current_limit_a: f64,
 }
 
 /// What drives the actuator this step: exactly one source.
@@ -168,6 +185,14 @@ pub struct LineFaults {
     /// [`crate::motor::PmsmDq::set_open_phase`]). With `winding_short` too, the shorted
     /// terminals close the healthy phases' loop on itself.
     pub open_phase: Option<Phase>,
+    /// Share of the supply's open-circuit voltage lost, 0..=1 (a sag; 1: a brown-out to
+    /// nothing), with `[actuator.dc_bus]`.
+    pub supply_sag: f64,
+    /// The brake chopper open: its resistor is never switched in (with a chopper).
+    pub chopper_open: bool,
+    /// A cooling loss: the thermal network's resistances to the ambient multiplied by this
+    /// factor (with `[actuator.thermal]`).
+    pub cooling_loss: Option<f64>,
 }
 
 impl Ema {
@@ -185,6 +210,13 @@ impl Ema {
         let moved_mass = load_mass_at_stroke_kg + transmission.load_side_mass_kg();
         let inertia_at_motor = motor.rotor_inertia_kg_m2() + moved_mass / (ratio * ratio);
         let gains = CascadeGains::design(&params.controller, inertia_at_motor);
+        let thermal = params.thermal.as_ref().map(ThermalNetwork::new);
+        let junction_node = params
+            .protection
+            .as_ref()
+            .and_then(|p| p.junction_node.as_deref())
+            .zip(params.thermal.as_ref())
+            .and_then(|(name, t)| ThermalNetwork::node_index(t, name));
         Ok(Ema {
             controller: StrokeController::new(gains, ratio, &params.controller),
             pde,
@@ -192,11 +224,11 @@ impl Ema {
             transmission,
             shaft: ShaftState::default(),
             coupling: Coupling::default(),
-            out: EmaOutputs::default(),
+            out: EmaOutputs { derating_factor: 1.0, ..EmaOutputs::default() },
             torque_enabled: true,
             faults: LineFaults::default(),
             load_mass_kg: load_mass_at_stroke_kg,
-            thermal: params.thermal.as_ref().map(ThermalNetwork::new),
+            thermal,
             inverter: params
                 .inverter
                 .as_ref()
@@ -204,6 +236,13 @@ impl Ema {
                 .map(|(inv, loops)| Inverter::new(inv, loops.dc_bus_voltage_v)),
             electrical_substeps: 1,
             stroke_accel_m_s2: 0.0,
+            bus: params.pde.current_loops().map(|loops| match &params.dc_bus {
+                Some(bus) => DcBusModel::Link(DcLink::new(bus, loops.dc_bus_voltage_v)),
+                None => DcBusModel::Ideal(IdealSource::new(loops.dc_bus_voltage_v)),
+            }),
+            protection: params.protection.as_ref().map(Protection::new),
+            junction_node,
+            current_limit_a: params.pde.current_loops().and_then(|l| l.current_limit_a).unwrap_or(f64::INFINITY),
         })
     }
 
@@ -224,6 +263,11 @@ impl Ema {
         if input.torque_enabled != self.torque_enabled {
             if input.torque_enabled {
                 self.controller.reset();
+                // A board's fault reset: the latch clears (a condition still present trips it again).
+                if let Some(p) = &mut self.protection {
+                    p.reset();
+                    self.out.trips = p.trips();
+                }
             }
             self.torque_enabled = input.torque_enabled;
         }
@@ -234,6 +278,15 @@ impl Ema {
             }
             if faults.open_phase != self.faults.open_phase {
                 self.motor.set_open_phase(faults.open_phase);
+            }
+            if faults.cooling_loss != self.faults.cooling_loss {
+                if let Some(net) = &mut self.thermal {
+                    net.set_ambient_resistance_factor(faults.cooling_loss.unwrap_or(1.0));
+                }
+            }
+            if let Some(link) = self.bus.as_mut().and_then(DcBusModel::link_mut) {
+                link.set_supply_factor(1.0 - faults.supply_sag);
+                link.set_chopper_open(faults.chopper_open);
             }
             self.faults = faults;
         }
@@ -282,10 +335,19 @@ impl Ema {
     /// bypassed, `stroke_cmd_m` keeps reporting the last stroke command.
     pub fn drive(&mut self, input: &EmaInput, load: StrokeState, dt: f64) -> LoadPort {
         self.take_switches(input);
+        // A latched trip disables the drive as the torque enable does.
+        let enabled = self.torque_enabled && !self.out.trips.any();
+        if let Some(p) = self.protection.as_ref().filter(|p| p.derates()) {
+            let factor = p.derating_factor(&self.watched());
+            self.out.derating_factor = factor;
+            if let Some(loops) = self.pde.current_loops_mut() {
+                loops.set_current_limit_a(self.current_limit_a * factor);
+            }
+        }
         if let EmaDemand::Stroke { stroke_m } = input.demand {
             self.out.stroke_cmd_m = stroke_m;
         }
-        let (control, motor, inverter_losses) = self.actuate(input, load, dt);
+        let (control, motor, inverter_losses, bus) = self.actuate(input, enabled, load, dt);
         self.out.torque_demand_n_m = control.torque_demand_n_m;
         self.out.motor_torque_n_m = motor.torque_n_m;
         // Amplitude-invariant: a balanced set of amplitude A has Σ i² = 1.5·A².
@@ -296,6 +358,9 @@ impl Ema {
         self.out.motor_losses = motor.losses;
         self.out.motor_loss_w = motor.losses.total_w;
         self.out.inverter_losses = inverter_losses;
+        if let Some(bus) = bus {
+            self.out.dc_bus = bus;
+        }
         if let Some(net) = &mut self.thermal {
             // The step's losses heat the network; the winding's new temperature sets the
             // resistance of the next step.
@@ -306,10 +371,32 @@ impl Ema {
             self.out.temperatures_c[net.nodes()..].fill(0.0);
             self.out.winding_temperature_c = net.winding_temperature_c();
         }
+        if let Some(mut p) = self.protection {
+            self.out.trips = p.check(&self.watched());
+            self.protection = Some(p);
+        }
         self.out.limited = control.limited;
         self.out.transmission_loss_w = self.coupling.loss_power_w;
         self.apply_line_faults(load, dt);
         self.coupling.port
+    }
+
+    /// What the protection watches in the latest outputs.
+    fn watched(&self) -> Watched {
+        Watched {
+            current_a: self.out.motor_current_a,
+            bus_v: self.bus.as_ref().map(|_| self.out.dc_bus.voltage_v),
+            winding_c: self.thermal.as_ref().map(|_| self.out.winding_temperature_c),
+            junction_c: self.junction_node.map(|i| self.out.temperatures_c[i]),
+        }
+    }
+
+    /// Clear the protection's latch (a fault reset outside the torque enable's edge).
+    pub fn reset_protection(&mut self) {
+        if let Some(p) = &mut self.protection {
+            p.reset();
+            self.out.trips = p.trips();
+        }
     }
 
     /// Add the injected faults' forces to the port the load sees.
@@ -337,16 +424,18 @@ impl Ema {
     fn actuate(
         &mut self,
         input: &EmaInput,
+        enabled: bool,
         load: StrokeState,
         dt: f64,
-    ) -> (ControllerOutput, MotorOutput, InverterLosses) {
+    ) -> (ControllerOutput, MotorOutput, InverterLosses, Option<DcBusOutput>) {
         let n = self.electrical_substeps;
         let rotor_inertia = self.motor.rotor_inertia_kg_m2();
         if n == 1 {
-            let control = self.control(input.demand, load, self.shaft, dt);
-            let (motor, inverter) = self.electrical_step(input.demand, control.torque_demand_n_m, self.shaft, dt);
+            let control = self.control(input.demand, enabled, load, self.shaft, dt);
+            let (motor, inverter, bus) =
+                self.electrical_step(input.demand, enabled, control.torque_demand_n_m, self.shaft, dt);
             self.coupling = self.transmission.couple(motor.torque_n_m, rotor_inertia, self.shaft, load);
-            return (control, motor, inverter);
+            return (control, motor, inverter, bus);
         }
         let h = dt / f64::from(n);
         let rigid = matches!(self.transmission, TransmissionModel::Rigid(_));
@@ -354,6 +443,7 @@ impl Ema {
         let mut control = ControllerOutput::default();
         let mut coupling = Coupling::default();
         let (mut limited, mut stick_loss_j) = (false, 0.0);
+        let mut bus: Option<DcBusOutput> = None;
         let start = self.shaft;
         for j in 0..n {
             let tau = f64::from(j) * h;
@@ -362,9 +452,20 @@ impl Ema {
                 self.shaft = ShaftState { angle_rad: start.angle_rad + start.speed_rad_s * tau, ..start };
             }
             let shaft = self.shaft;
-            control = self.control(input.demand, at, shaft, h);
+            control = self.control(input.demand, enabled, at, shaft, h);
             limited |= control.limited;
-            let (m, i) = self.electrical_step(input.demand, control.torque_demand_n_m, shaft, h);
+            let (m, i, b) = self.electrical_step(input.demand, enabled, control.torque_demand_n_m, shaft, h);
+            if let Some(b) = b {
+                let sum = bus.get_or_insert_with(DcBusOutput::default);
+                sum.dc_current_a += b.dc_current_a;
+                sum.inverter_power_w += b.inverter_power_w;
+                sum.supply_current_a += b.supply_current_a;
+                sum.supply_power_w += b.supply_power_w;
+                sum.supply_loss_w += b.supply_loss_w;
+                sum.chopper_power_w += b.chopper_power_w;
+                sum.chopper_on |= b.chopper_on;
+                sum.voltage_v = b.voltage_v;
+            }
             let c = self.transmission.couple(m.torque_n_m, rotor_inertia, shaft, at);
             if !rigid {
                 let next = self.extrapolate(load, tau + h);
@@ -395,12 +496,24 @@ impl Ema {
             *x *= w;
         }
         inverter.total_w *= w;
+        if let Some(b) = &mut bus {
+            for x in [
+                &mut b.dc_current_a,
+                &mut b.inverter_power_w,
+                &mut b.supply_current_a,
+                &mut b.supply_power_w,
+                &mut b.supply_loss_w,
+                &mut b.chopper_power_w,
+            ] {
+                *x *= w;
+            }
+        }
         coupling.port.force_n *= w;
         coupling.rotor_load_torque_n_m *= w;
         coupling.loss_power_w = (coupling.loss_power_w + stick_loss_j / h) * w;
         self.coupling = coupling;
         control.limited = limited;
-        (control, motor, inverter)
+        (control, motor, inverter, bus)
     }
 
     /// The load's motion `tau` into a physics step that starts at `load`, at the
@@ -415,12 +528,20 @@ impl Ema {
     }
 
     /// The controller's step of `dt` on the measured load and shaft motion (bypassed by a
-    /// board's torque or voltage demand, idle while the torque is disabled).
+    /// board's torque or voltage demand, idle while the drive is disabled: torque off or a
+    /// trip latched).
     #[inline]
-    fn control(&mut self, demand: EmaDemand, load: StrokeState, shaft: ShaftState, dt: f64) -> ControllerOutput {
+    fn control(
+        &mut self,
+        demand: EmaDemand,
+        enabled: bool,
+        load: StrokeState,
+        shaft: ShaftState,
+        dt: f64,
+    ) -> ControllerOutput {
         let idle = ControllerOutput { torque_demand_n_m: 0.0, speed_ref_rad_s: 0.0, limited: false };
         match demand {
-            _ if !self.torque_enabled => idle,
+            _ if !enabled => idle,
             EmaDemand::Stroke { stroke_m } => self.controller.step(
                 ControllerInput {
                     stroke_cmd_m: stroke_m,
@@ -437,17 +558,27 @@ impl Ema {
     }
 
     /// One electrical step of `dt` at the shaft motion `shaft`: the drive's (or the
-    /// board's) feed, the motor's windings, the inverter's losses.
+    /// board's) feed on the bus it measures, the motor's windings, the inverter's losses,
+    /// and the bus that feeds them (`None` for the torque-fed drives).
     #[inline]
     fn electrical_step(
         &mut self,
         demand: EmaDemand,
+        enabled: bool,
         torque_demand_n_m: f64,
         shaft: ShaftState,
         dt: f64,
-    ) -> (MotorOutput, InverterLosses) {
+    ) -> (MotorOutput, InverterLosses, Option<DcBusOutput>) {
+        if let Some(DcBusModel::Link(link)) = &self.bus {
+            // The drive measures its bus: its modulator, voltage limit and losses follow it.
+            let v = link.voltage_v().max(1e-6);
+            self.pde.set_dc_bus_voltage(v);
+            if let Some(inv) = &mut self.inverter {
+                inv.set_dc_bus_voltage(v);
+            }
+        }
         let pole_pairs = self.motor.pole_pairs();
-        let feed = match (self.torque_enabled, demand, pole_pairs) {
+        let feed = match (enabled, demand, pole_pairs) {
             _ if self.faults.winding_short && pole_pairs.is_some() => DriveOutput::PhaseVoltages { volts: [0.0; 3] },
             (true, EmaDemand::VoltageDq { volts_dq }, Some(pole_pairs)) => DriveOutput::PhaseVoltages {
                 volts: crate::dq::dq_to_abc_at(volts_dq, (pole_pairs * shaft.angle_rad).sin_cos()),
@@ -460,7 +591,9 @@ impl Ema {
             (Some(inv), DriveOutput::PhaseVoltages { volts }) => inv.losses(motor.phase_currents_a, volts),
             _ => InverterLosses::default(),
         };
-        (motor, inverter)
+        // The inverter draws the motor's terminal power and its own losses from the bus.
+        let bus = self.bus.as_mut().map(|b| b.step(motor.electrical_power_w + inverter.total_w, dt));
+        (motor, inverter, bus)
     }
 
     /// Electrical steps per physics step (1: single rate). The controller, the drive, the
@@ -543,6 +676,11 @@ impl Ema {
         }
     }
 
+    /// Energy stored in the DC link's capacitor, J (0 for an ideal source).
+    pub fn dc_bus_stored_energy_j(&self) -> f64 {
+        self.bus.as_ref().map_or(0.0, DcBus::stored_energy_j)
+    }
+
     /// Energy stored in the motor (windings' magnetic energy, cogging potential), J.
     pub fn motor_stored_energy_j(&self) -> f64 {
         self.motor.stored_energy_j(self.shaft)
@@ -572,7 +710,7 @@ fn scale_losses(l: &mut MotorLosses, w: f64) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::params::{
         ControllerParams, FieldOrientedDriveParams, MotorParams, PdeParams, PwmDriveParams, RawMotorParams,
@@ -608,6 +746,8 @@ mod tests {
             transmission: TransmissionParams::L1 { lead_m: 0.005 },
             thermal: None,
             inverter: None,
+            dc_bus: None,
+            protection: None,
         }
     }
 
@@ -1045,6 +1185,10 @@ mod tests {
         assert!((zero_band - backlash).abs() <= 2.0 * step, "dead band {zero_band} m vs backlash {backlash} m");
     }
 
+    pub(crate) fn electric_for(transmission_level: u8) -> EmaParams {
+        electric(transmission_level)
+    }
+
     fn electric(transmission_level: u8) -> EmaParams {
         let mut p = if transmission_level == 1 { params() } else { compliant(transmission_level) };
         p.pde = RawPdeParams {
@@ -1401,5 +1545,380 @@ mod tests {
         let mut torque_fed = params();
         torque_fed.inverter = Some(inv);
         assert!(torque_fed.validate().unwrap_err().to_string().contains("voltage-fed"));
+    }
+}
+
+#[cfg(test)]
+mod dc_bus_tests {
+    use super::*;
+    use crate::params::{ChopperParams, DcBusParams, MotorParams};
+
+    /// The high-fidelity chain, PDE 3 / motor 3 / transmission 6 (compliant screw with play,
+    /// friction and efficiency), with inverter losses, on a DC link of 0.1 Ω, 2 mF and a
+    /// chopper at 275/272 V through 20 Ω.
+    pub(crate) fn hifi() -> EmaParams {
+        let mut p = super::tests::electric_for(6);
+        p.motor = MotorParams::L3 { machine: *p.motor.machine().unwrap(), losses: crate::motor::tests::losses() };
+        p.inverter = Some(crate::inverter::tests::figures());
+        p.dc_bus = Some(DcBusParams {
+            supply_resistance_ohm: 0.1,
+            supply_current_limit_a: None,
+            capacitance_f: 2e-3,
+            chopper: Some(ChopperParams { on_voltage_v: 275.0, off_voltage_v: 272.0, resistance_ohm: 20.0 }),
+        });
+        p
+    }
+
+    /// One step on a free mass (semi-implicit Euler), as the stand does.
+    fn step(ema: &mut Ema, load: &mut StrokeState, mass: f64, input: &EmaInput, dt: f64) {
+        let port = ema.drive(input, *load, dt);
+        let accel = port.force_n / (mass + port.rigid_mass_kg);
+        load.stroke_rate_m_s += accel * dt;
+        load.stroke_m += load.stroke_rate_m_s * dt;
+        ema.complete(accel, *load, dt);
+    }
+
+    /// Over a doublet that accelerates and brakes the load (the braking regenerates: the bus
+    /// rises above the supply's 270 V and the chopper cuts in), the energy the supply's source
+    /// gives is what the chain stores and dissipates, within 0.5%: the supply's resistance,
+    /// the capacitor's ½CV², the chopper, the inverter's conduction and switching, the motor's
+    /// copper, core, friction and magnet losses, its windings' ½Li² and cogging potential,
+    /// the screw's losses and spring, the kinetic energies of rotor and load.
+    #[test]
+    fn the_power_balance_closes_from_the_supply_to_the_load() {
+        power_balance(1);
+    }
+
+    /// The same with the multi-rate split, 50 electrical steps of 1 µs in each 50 µs
+    /// physics step: the bus, windings and screw at the fine step, the load at the coarse.
+    #[test]
+    fn the_power_balance_closes_with_the_multi_rate_split() {
+        power_balance(50);
+    }
+
+    fn power_balance(electrical_substeps: u32) {
+        let p = hifi();
+        let mass = 150.0;
+        let moved = mass + 2.0; // the compliant screw's nut-side mass (transmission 6)
+        let mut ema = Ema::new(&p, mass).unwrap();
+        ema.set_electrical_substeps(electrical_substeps);
+        let mut load = StrokeState::default();
+        ema.reset_to(load);
+        let initial = ema.motor_stored_energy_j() + ema.dc_bus_stored_energy_j();
+        let dt = 1e-6 * f64::from(electrical_substeps);
+        let steps = 400_000 / electrical_substeps as usize;
+        let (mut source, mut dissipated) = (0.0, 0.0);
+        let (mut v_min, mut v_max, mut chopped) = (f64::MAX, f64::MIN, 0.0);
+        for i in 0..steps {
+            let cmd = if i < steps / 2 { 0.005 } else { -0.003 };
+            step(&mut ema, &mut load, mass, &EmaInput::stroke(cmd), dt);
+            let o = ema.outputs();
+            let b = o.dc_bus;
+            source += (b.supply_power_w + b.supply_loss_w) * dt;
+            dissipated += (b.supply_loss_w
+                + b.chopper_power_w
+                + o.inverter_losses.total_w
+                + o.motor_loss_w
+                + o.transmission_loss_w)
+                * dt;
+            chopped += b.chopper_power_w * dt;
+            v_min = v_min.min(b.voltage_v);
+            v_max = v_max.max(b.voltage_v);
+        }
+        let stored = ema.rotor_kinetic_energy_j()
+            + 0.5 * moved * load.stroke_rate_m_s.powi(2)
+            + ema.stored_energy_j(load)
+            + ema.motor_stored_energy_j()
+            + ema.dc_bus_stored_energy_j()
+            - initial;
+        let residual = source - stored - dissipated;
+        // The chopper switches in above 275 V only: its energy shows the regeneration even
+        // where the bus is sampled at the end of each physics step, after it cut in.
+        assert!(
+            v_min < 270.0 && v_max > 274.9 && chopped > 0.1,
+            "no sag or regeneration: {v_min}..{v_max} V, chopper {chopped} J"
+        );
+        assert!(
+            residual.abs() < 0.005 * source.abs().max(dissipated),
+            "source {source} J, stored {stored} J, dissipated {dissipated} J, residual {residual} J"
+        );
+    }
+}
+
+#[cfg(test)]
+mod protection_tests {
+    use super::*;
+    use crate::params::{DcBusParams, DeratingParams, HeatSource, ProtectionParams, ThermalNodeParams, ThermalParams};
+
+    fn step(ema: &mut Ema, load: &mut StrokeState, mass: f64, input: &EmaInput, dt: f64) {
+        let port = ema.drive(input, *load, dt);
+        let accel = port.force_n / (mass + port.rigid_mass_kg);
+        load.stroke_rate_m_s += accel * dt;
+        load.stroke_m += load.stroke_rate_m_s * dt;
+        ema.complete(accel, *load, dt);
+    }
+
+    fn torque(t: f64) -> EmaInput {
+        EmaInput { demand: EmaDemand::MotorTorque { torque_n_m: t }, ..EmaInput::stroke(0.0) }
+    }
+
+    /// A demand of 3 N·m asks 8.3 A (K_t = 1.5·4·0.06 N·m/A) of a drive whose board trips at
+    /// 5 A: it trips as the current passes 5 A, and the disabled drive brings the current to
+    /// zero while the demand stays; the trip holds until the torque enable's rising edge resets
+    /// it, and the same demand trips it again.
+    #[test]
+    fn an_over_current_trips_and_latches_until_reset() {
+        let mut p = super::tests::electric_for(1);
+        p.protection = Some(ProtectionParams { over_current_a: Some(5.0), ..ProtectionParams::default() });
+        let mut ema = Ema::new(&p, 1e9).unwrap();
+        let mut load = StrokeState::default();
+        let dt = 1e-5;
+        let mut tripped_at = None;
+        for k in 0..5_000 {
+            step(&mut ema, &mut load, 1e9, &torque(3.0), dt);
+            let out = ema.outputs();
+            match tripped_at {
+                None if out.trips.over_current => {
+                    assert!(out.motor_current_a > 5.0 && out.motor_current_a < 5.5, "{}", out.motor_current_a);
+                    tripped_at = Some(k);
+                }
+                None => assert!(out.motor_current_a <= 5.0, "no trip at {} A", out.motor_current_a),
+                Some(_) => assert!(out.trips.over_current && !out.trips.under_voltage, "the latch let go"),
+            }
+        }
+        assert!(tripped_at.is_some(), "never tripped");
+        let out = ema.outputs();
+        assert!(out.motor_current_a < 0.05 && out.motor_torque_n_m.abs() < 0.02, "still driving: {out:?}");
+        // A fault reset: the enable off for a step, then on.
+        step(&mut ema, &mut load, 1e9, &EmaInput { torque_enabled: false, ..torque(3.0) }, dt);
+        assert!(ema.outputs().trips.over_current, "reset by the falling edge");
+        step(&mut ema, &mut load, 1e9, &torque(3.0), dt);
+        assert!(!ema.outputs().trips.any(), "not reset by the rising edge");
+        let tripped_again = (0..5_000).any(|_| {
+            step(&mut ema, &mut load, 1e9, &torque(3.0), dt);
+            ema.outputs().trips.over_current
+        });
+        assert!(tripped_again);
+    }
+
+    /// A brown-out (the supply's voltage halved, so it blocks) leaves the stalled motor's
+    /// 3 N·m to the DC link's 0.1 mF: at the constant power P it draws, the link falls as
+    /// `½C(V0² − V²) = P·t` and the board trips as it passes 200 V, at `t = C(270² − 200²)/(2P)`;
+    /// the disabled drive then draws nothing and the link holds. The supply healthy again and
+    /// the board reset, it runs.
+    #[test]
+    fn a_brown_out_trips_the_under_voltage() {
+        let mut p = super::tests::electric_for(1);
+        p.dc_bus = Some(DcBusParams {
+            supply_resistance_ohm: 0.1,
+            supply_current_limit_a: None,
+            capacitance_f: 1e-4,
+            chopper: None,
+        });
+        p.protection = Some(ProtectionParams { under_voltage_v: Some(200.0), ..ProtectionParams::default() });
+        let mut ema = Ema::new(&p, 1e9).unwrap();
+        let mut load = StrokeState::default();
+        let dt = 1e-5;
+        for _ in 0..2_000 {
+            step(&mut ema, &mut load, 1e9, &torque(3.0), dt);
+        }
+        let power = ema.outputs().dc_bus.inverter_power_w;
+        let v0 = ema.outputs().dc_bus.voltage_v;
+        let sagged = EmaInput { line_faults: LineFaults { supply_sag: 0.5, ..LineFaults::default() }, ..torque(3.0) };
+        let mut t = 0.0;
+        while !ema.outputs().trips.under_voltage {
+            step(&mut ema, &mut load, 1e9, &sagged, dt);
+            t += dt;
+            assert!(t < 1.0, "never tripped: {:?}", ema.outputs());
+        }
+        let expected = 1e-4 * (v0 * v0 - 200.0 * 200.0) / (2.0 * power);
+        assert!((t - expected).abs() < 0.01 * expected, "tripped after {t} s vs {expected} s at {power} W");
+        for _ in 0..5_000 {
+            step(&mut ema, &mut load, 1e9, &sagged, dt);
+        }
+        let out = ema.outputs();
+        assert!(out.trips.under_voltage && out.motor_current_a < 0.05 && out.dc_bus.voltage_v > 190.0, "{out:?}");
+        step(&mut ema, &mut load, 1e9, &EmaInput { torque_enabled: false, ..torque(3.0) }, dt);
+        for _ in 0..2_000 {
+            step(&mut ema, &mut load, 1e9, &torque(3.0), dt);
+        }
+        let out = ema.outputs();
+        assert!(!out.trips.any() && out.dc_bus.voltage_v > 269.0 && out.motor_current_a > 8.0, "{out:?}");
+    }
+
+    /// The braking of the hifi doublet regenerates the link to 275 V, where the chopper holds
+    /// it: a 276 V over-voltage trip stays quiet; with the chopper open the link climbs past it
+    /// and the board trips.
+    #[test]
+    fn an_open_chopper_lets_regeneration_trip_the_over_voltage() {
+        for open in [false, true] {
+            let mut p = super::dc_bus_tests::hifi();
+            p.protection = Some(ProtectionParams { over_voltage_v: Some(276.0), ..ProtectionParams::default() });
+            let mut ema = Ema::new(&p, 150.0).unwrap();
+            let mut load = StrokeState::default();
+            let faults = LineFaults { chopper_open: open, ..LineFaults::default() };
+            let mut tripped = false;
+            for i in 0..300_000 {
+                let cmd = if i < 200_000 { 0.005 } else { -0.003 };
+                step(&mut ema, &mut load, 150.0, &EmaInput { line_faults: faults, ..EmaInput::stroke(cmd) }, 1e-6);
+                let out = ema.outputs();
+                assert!(!open || !out.dc_bus.chopper_on);
+                tripped |= out.trips.over_voltage;
+            }
+            assert_eq!(tripped, open, "chopper open {open}");
+        }
+    }
+
+    /// A stalled motor asked for more than its 10 A limit heats its winding (one node,
+    /// R_th = 2 K/W, τ = 0.1 s, ambient 40 °C, α = 0) while the derating (60 → 120 °C) takes
+    /// the limit down: the steady state is where `θ = R_th·1.5·R·(I_max·k)²` with
+    /// `k = (120 − T)/60`, `T = 40 + θ`: `θ² − 220·θ + 6400 = 0`, θ = 34.5 K, below the 85 °C
+    /// trip. A cooling loss (×3 on the resistance to the ambient) moves the root to
+    /// `θ² − 180·θ + 6400 = 0`, θ = 48.8 K, past the trip: the board trips and the current goes.
+    #[test]
+    fn the_derating_holds_the_winding_until_a_cooling_loss_trips_it() {
+        let mut p = super::tests::electric_for(1);
+        p.pde = crate::params::RawPdeParams {
+            level: 3,
+            current_loop_bandwidth_rad_s: Some(2000.0),
+            dc_bus_voltage_v: Some(270.0),
+            current_limit_a: Some(10.0),
+            ..crate::params::RawPdeParams::default()
+        }
+        .typed();
+        p.thermal = Some(ThermalParams {
+            ambient_temperature_c: 40.0,
+            resistance_temperature_coefficient_per_k: 0.0,
+            resistance_reference_temperature_c: 20.0,
+            winding_node: "winding".into(),
+            node: vec![ThermalNodeParams {
+                name: "winding".into(),
+                capacitance_j_per_k: 0.05,
+                resistance_k_per_w: 2.0,
+                to: None,
+                heated_by: vec![HeatSource::Copper],
+            }],
+        });
+        p.protection = Some(ProtectionParams {
+            winding_over_temperature_c: Some(85.0),
+            derating: Some(DeratingParams { start_temperature_c: 60.0, end_temperature_c: 120.0 }),
+            ..ProtectionParams::default()
+        });
+        let mut ema = Ema::new(&p, 1e9).unwrap();
+        let mut load = StrokeState::default();
+        let dt = 1e-5;
+        for _ in 0..150_000 {
+            step(&mut ema, &mut load, 1e9, &torque(10.0), dt);
+        }
+        let out = ema.outputs();
+        let theta = 0.5 * (220.0 - (220.0f64 * 220.0 - 4.0 * 6400.0).sqrt());
+        assert!(!out.trips.any(), "{out:?}");
+        assert!(
+            (out.winding_temperature_c - 40.0 - theta).abs() < 1e-3 * theta,
+            "{} °C vs {}",
+            out.winding_temperature_c,
+            40.0 + theta
+        );
+        let k = (80.0 - theta) / 60.0;
+        assert!((out.derating_factor - k).abs() < 1e-3, "factor {} vs {k}", out.derating_factor);
+        assert!(
+            (out.motor_current_a - 10.0 * k).abs() < 1e-2 * k * 10.0,
+            "{} A vs {} A",
+            out.motor_current_a,
+            10.0 * k
+        );
+        let hot =
+            EmaInput { line_faults: LineFaults { cooling_loss: Some(3.0), ..LineFaults::default() }, ..torque(10.0) };
+        let tripped_at = (0..150_000).find(|_| {
+            step(&mut ema, &mut load, 1e9, &hot, dt);
+            ema.outputs().trips.over_temperature
+        });
+        let tripped_at = tripped_at.expect("the cooling loss never tripped the winding");
+        assert!(ema.outputs().winding_temperature_c > 85.0);
+        for _ in 0..2_000 {
+            step(&mut ema, &mut load, 1e9, &hot, dt);
+        }
+        assert!(
+            ema.outputs().motor_current_a < 0.05,
+            "{} A after the trip at step {tripped_at}",
+            ema.outputs().motor_current_a
+        );
+    }
+
+    /// What the protection and the bus need is checked with the field that lacks it.
+    #[test]
+    fn records_that_lack_what_they_watch_are_refused() {
+        let bus = DcBusParams {
+            supply_resistance_ohm: 0.1,
+            supply_current_limit_a: None,
+            capacitance_f: 1e-3,
+            chopper: None,
+        };
+        type Edit = fn(&mut EmaParams);
+        let cases: [(Edit, &str); 6] = [
+            (
+                |p| {
+                    p.protection =
+                        Some(ProtectionParams { winding_over_temperature_c: Some(100.0), ..Default::default() })
+                },
+                "protection.winding_over_temperature_c: needs a thermal network",
+            ),
+            (
+                |p| {
+                    p.protection = Some(ProtectionParams {
+                        derating: Some(DeratingParams { start_temperature_c: 60.0, end_temperature_c: 90.0 }),
+                        ..Default::default()
+                    })
+                },
+                "protection.derating",
+            ),
+            (
+                |p| {
+                    p.protection = Some(ProtectionParams {
+                        under_voltage_v: Some(300.0),
+                        over_voltage_v: Some(290.0),
+                        ..Default::default()
+                    })
+                },
+                "protection.under_voltage_v",
+            ),
+            (
+                |p| {
+                    p.pde = crate::params::RawPdeParams {
+                        level: 2,
+                        current_loop_natural_frequency_rad_s: Some(4000.0),
+                        current_loop_damping_ratio: Some(0.7),
+                        ..crate::params::RawPdeParams::default()
+                    }
+                    .typed()
+                },
+                "dc_bus: needs a voltage-fed drive",
+            ),
+            (
+                |p| {
+                    p.dc_bus = None;
+                    p.protection = Some(ProtectionParams { over_voltage_v: Some(300.0), ..Default::default() });
+                    p.pde = crate::params::RawPdeParams {
+                        level: 2,
+                        current_loop_natural_frequency_rad_s: Some(4000.0),
+                        current_loop_damping_ratio: Some(0.7),
+                        ..crate::params::RawPdeParams::default()
+                    }
+                    .typed();
+                },
+                "protection.over_voltage_v",
+            ),
+            (|p| p.dc_bus.as_mut().unwrap().capacitance_f = f64::NAN, "dc_bus.capacitance_f"),
+        ];
+        for (edit, expected) in cases {
+            let mut p = super::tests::electric_for(1);
+            p.dc_bus = Some(bus);
+            edit(&mut p);
+            let msg = p.validate().unwrap_err().to_string();
+            assert!(msg.starts_with(expected), "{expected}: {msg}");
+        }
+        let mut ok = super::tests::electric_for(1);
+        ok.dc_bus = Some(bus);
+        assert!(ok.validate().is_ok());
     }
 }

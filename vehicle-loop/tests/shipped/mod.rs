@@ -42,6 +42,12 @@ pub struct ActuatorTable {
     /// Inverter losses.
     #[serde(default)]
     pub inverter: Option<ema_models::InverterParams>,
+    /// DC bus.
+    #[serde(default)]
+    pub dc_bus: Option<ema_models::DcBusParams>,
+    /// Protection.
+    #[serde(default)]
+    pub protection: Option<ema_models::ProtectionParams>,
 }
 
 /// A shipped configuration's physics tables.
@@ -74,6 +80,8 @@ impl Shipped {
                     transmission: a.transmission.clone(),
                     thermal: a.thermal.clone(),
                     inverter: a.inverter,
+                    dc_bus: a.dc_bus,
+                    protection: a.protection.clone(),
                 },
             })
             .collect()
