@@ -14,6 +14,7 @@ pub mod mapping;
 pub mod metrics;
 pub mod profile_file;
 pub mod protocol;
+pub mod run_limits;
 pub mod schema;
 pub mod sensors;
 pub mod signals;

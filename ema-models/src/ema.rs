@@ -21,6 +21,9 @@ use crate::protection::{Protection, TripFlags, Watched};
 use crate::thermal::ThermalNetwork;
 use crate::transmission::TransmissionModel;
 
+mod means;
+use means::StepMeans;
+
 /// What an actuator reports after a step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EmaOutputs {
@@ -439,11 +442,9 @@ impl Ema {
         }
         let h = dt / f64::from(n);
         let rigid = matches!(self.transmission, TransmissionModel::Rigid(_));
-        let (mut motor, mut inverter) = (MotorOutput::default(), InverterLosses::default());
+        let mut means = StepMeans::default();
         let mut control = ControllerOutput::default();
-        let mut coupling = Coupling::default();
         let (mut limited, mut stick_loss_j) = (false, 0.0);
-        let mut bus: Option<DcBusOutput> = None;
         let start = self.shaft;
         for j in 0..n {
             let tau = f64::from(j) * h;
@@ -455,62 +456,19 @@ impl Ema {
             control = self.control(input.demand, enabled, at, shaft, h);
             limited |= control.limited;
             let (m, i, b) = self.electrical_step(input.demand, enabled, control.torque_demand_n_m, shaft, h);
-            if let Some(b) = b {
-                let sum = bus.get_or_insert_with(DcBusOutput::default);
-                sum.dc_current_a += b.dc_current_a;
-                sum.inverter_power_w += b.inverter_power_w;
-                sum.supply_current_a += b.supply_current_a;
-                sum.supply_power_w += b.supply_power_w;
-                sum.supply_loss_w += b.supply_loss_w;
-                sum.chopper_power_w += b.chopper_power_w;
-                sum.chopper_on |= b.chopper_on;
-                sum.voltage_v = b.voltage_v;
-            }
             let c = self.transmission.couple(m.torque_n_m, rotor_inertia, shaft, at);
             if !rigid {
                 let next = self.extrapolate(load, tau + h);
                 self.shaft = self.transmission.advance(&c, m.torque_n_m, rotor_inertia, shaft, next, h);
                 stick_loss_j += self.transmission.last_step_extra_loss_j();
             }
-            motor.torque_n_m += m.torque_n_m;
-            motor.electrical_power_w += m.electrical_power_w;
-            add_losses(&mut motor.losses, &m.losses);
-            motor.phase_currents_a = m.phase_currents_a;
-            inverter.igbt_conduction_w += i.igbt_conduction_w;
-            inverter.diode_conduction_w += i.diode_conduction_w;
-            inverter.switching_w += i.switching_w;
-            inverter.total_w += i.total_w;
-            coupling.port.force_n += c.port.force_n;
-            coupling.port.rigid_mass_kg = c.port.rigid_mass_kg;
-            coupling.rotor_load_torque_n_m += c.rotor_load_torque_n_m;
-            coupling.loss_power_w += c.loss_power_w;
+            means.add(&m, &i, b, &c);
         }
         if rigid {
             self.shaft = start;
         }
-        let w = 1.0 / f64::from(n);
-        motor.torque_n_m *= w;
-        motor.electrical_power_w *= w;
-        scale_losses(&mut motor.losses, w);
-        for x in [&mut inverter.igbt_conduction_w, &mut inverter.diode_conduction_w, &mut inverter.switching_w] {
-            *x *= w;
-        }
-        inverter.total_w *= w;
-        if let Some(b) = &mut bus {
-            for x in [
-                &mut b.dc_current_a,
-                &mut b.inverter_power_w,
-                &mut b.supply_current_a,
-                &mut b.supply_power_w,
-                &mut b.supply_loss_w,
-                &mut b.chopper_power_w,
-            ] {
-                *x *= w;
-            }
-        }
-        coupling.port.force_n *= w;
-        coupling.rotor_load_torque_n_m *= w;
-        coupling.loss_power_w = (coupling.loss_power_w + stick_loss_j / h) * w;
+        let (motor, inverter, bus, mut coupling) = means.finish(n);
+        coupling.loss_power_w += stick_loss_j / dt;
         self.coupling = coupling;
         control.limited = limited;
         (control, motor, inverter, bus)
@@ -689,23 +647,6 @@ impl Ema {
     /// The latest outputs.
     pub fn outputs(&self) -> EmaOutputs {
         self.out
-    }
-}
-
-/// `sum += part`, each loss.
-fn add_losses(sum: &mut MotorLosses, part: &MotorLosses) {
-    sum.copper_w += part.copper_w;
-    sum.core_w += part.core_w;
-    sum.friction_w += part.friction_w;
-    sum.magnet_w += part.magnet_w;
-    sum.fault_w += part.fault_w;
-    sum.total_w += part.total_w;
-}
-
-/// Each loss times `w`.
-fn scale_losses(l: &mut MotorLosses, w: f64) {
-    for x in [&mut l.copper_w, &mut l.core_w, &mut l.friction_w, &mut l.magnet_w, &mut l.fault_w, &mut l.total_w] {
-        *x *= w;
     }
 }
 
